@@ -1,0 +1,1 @@
+"""celtex.graph — the engine."""

@@ -1,0 +1,1 @@
+"""celtex.nodes — the stages."""
