@@ -1,0 +1,76 @@
+"""Colour: the pinned OCIO config against the sRGB and ACEScg definitions."""
+
+import numpy as np
+import pytest
+
+from celtex.nodes.colour import (
+    CONFIG_NAME, DEFAULT_DISPLAY, DEFAULT_VIEW, ColourError, config, to_display, to_scene_linear, views,
+)
+
+
+def _srgb_decode(v: np.ndarray) -> np.ndarray:
+    """IEC 61966-2-1 sRGB EOTF, written out independently of OCIO."""
+    return np.where(v <= 0.04045, v / 12.92, ((v + 0.055) / 1.055) ** 2.4)
+
+
+# Linear Rec.709 (D65) to ACEScg (AP1, D60), Bradford-adapted, as published with ACES.
+REC709_TO_AP1 = np.array([
+    [0.6130974, 0.3395231, 0.0473794],
+    [0.0701937, 0.9163539, 0.0134524],
+    [0.0206156, 0.1095698, 0.8698146],
+])
+
+
+def test_config_is_pinned_and_scene_linear_is_acescg() -> None:
+    assert "latest" not in CONFIG_NAME
+    assert config().getRoleColorSpace("scene_linear") == "ACEScg"
+
+
+def test_srgb_to_acescg_matches_the_definitions() -> None:
+    rng = np.random.default_rng(3)
+    srgb = rng.random((50, 3)).astype(np.float32)
+    expected = _srgb_decode(srgb.astype(np.float64)) @ REC709_TO_AP1.T
+    got = to_scene_linear(srgb, "sRGB Encoded Rec.709 (sRGB)")
+    np.testing.assert_allclose(got, expected, atol=2e-3)
+    grey = to_scene_linear(np.full((1, 1, 3), 0.5, np.float32), "srgb_tx")  # an alias
+    np.testing.assert_allclose(grey, 0.2140411, atol=1e-4)  # neutral stays neutral
+
+
+def test_openimageio_colourspace_names_resolve() -> None:
+    one = np.ones((2, 3), np.float32)
+    np.testing.assert_allclose(to_scene_linear(one * 0.5, "srgb_rec709_scene"), to_scene_linear(one * 0.5, "srgb_tx"))
+    np.testing.assert_allclose(to_scene_linear(one * 0.3, "lin_ap1_scene"), one * 0.3, atol=1e-6)
+
+
+def test_painted_srgb_comes_back_as_painted_through_the_default_view() -> None:
+    levels = np.arange(0, 256, 5, dtype=np.float64) / 255.0
+    r, g, b = np.meshgrid(levels, levels, levels, indexing="ij")
+    srgb = np.stack([r, g, b], axis=-1).reshape(-1, 3).astype(np.float32)
+    back = to_display(to_scene_linear(srgb, "sRGB Encoded Rec.709 (sRGB)"))
+    assert np.abs(back - srgb).max() < 1.0 / 255.0
+    assert (DEFAULT_DISPLAY, DEFAULT_VIEW) == ("sRGB - Display", "Un-tone-mapped")
+
+
+def test_aces_tone_mapped_view_is_available_and_does_not_give_paint_back() -> None:
+    assert "ACES 1.0 - SDR Video" in views()
+    mid = to_scene_linear(np.full((1, 3), 0.5, np.float32), "srgb_tx")
+    toned = to_display(mid, view="ACES 1.0 - SDR Video")
+    assert abs(float(toned[0, 0]) - 0.5) > 5.0 / 255.0
+
+
+def test_alpha_passes_through_unchanged() -> None:
+    rgba = np.random.default_rng(4).random((4, 5, 4)).astype(np.float32)
+    assert np.array_equal(to_scene_linear(rgba, "srgb_tx")[..., 3], rgba[..., 3])
+    assert np.array_equal(to_display(rgba)[..., 3], rgba[..., 3])
+    assert to_display(rgba).shape == (4, 5, 4)
+
+
+def test_unknown_names_list_what_exists() -> None:
+    with pytest.raises(ColourError, match="unknown colour space 'sRGBB'.*ACEScg"):
+        to_scene_linear(np.zeros((1, 3)), "sRGBB")
+    with pytest.raises(ColourError, match="unknown display 'sRGB'.*sRGB - Display"):
+        to_display(np.zeros((1, 3)), display="sRGB")
+    with pytest.raises(ColourError, match="unknown view 'Filmic'.*Un-tone-mapped"):
+        to_display(np.zeros((1, 3)), view="Filmic")
+    with pytest.raises(ColourError, match="shape"):
+        to_display(np.zeros((4, 2)))
