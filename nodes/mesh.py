@@ -1,0 +1,407 @@
+"""The model as a triangle mesh with one (u, v) per vertex, read from and written to USD.
+
+The paper converts its B-spline models to polygon meshes before the warp (§3, step b) and
+needs a global parameterization for texture mapping and for the uv-image (§4.1). A
+:class:`TriMesh` is that polygon mesh in world space, triangulated, with ``st`` split at UV
+seams so that every triangle interpolates (u, v) continuously: one output vertex per distinct
+(USD point, st) pair. ``source_point`` leads back from the split vertices to the USD points,
+so the warp (§5) can write warped points back as an over of the original mesh's ``points``.
+
+The builders :func:`uv_sphere`, :func:`grid_patch` and :func:`bent_sheet` make the paper's
+test shapes (the ball of Figure 11, the carpet of Figures 2 and 3) with known analytic
+parameterizations, and :func:`write_usd_mesh` stores them as ``UsdGeom.Mesh`` prims.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class MeshError(ValueError):
+    """A mesh that celtex cannot use: bad shapes, indices, values or a missing ``st``."""
+
+
+@dataclass(frozen=True, eq=False)
+class TriMesh:
+    """A triangle mesh in world space with a per-vertex parameterization.
+
+    Attributes
+    ----------
+    points : (V, 3) float64
+        Vertex positions in world space.
+    triangles : (T, 3) int64
+        Vertex indices of each triangle, counter-clockwise seen from its front (USD's
+        right-handed orientation).
+    st : (V, 2) float64
+        Parameter-space coordinates (u, v) = ``primvars:st`` of each vertex.
+    face_index : (T,) int64
+        The original polygon (USD face) each triangle came from.
+    source_point : (V,) int64
+        The original USD point index of each vertex; seam vertices share one.
+    periodic_u, periodic_v : bool
+        Whether the parameterization wraps in u or v (the uv-sphere's u does), so the
+        silhouette stage ignores border edges there (§4.1, step 5).
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    st: np.ndarray
+    face_index: np.ndarray
+    source_point: np.ndarray
+    periodic_u: bool = False
+    periodic_v: bool = False
+
+    def __post_init__(self) -> None:
+        arrays = {
+            "points": np.array(self.points, dtype=np.float64),
+            "triangles": np.array(self.triangles, dtype=np.int64),
+            "st": np.array(self.st, dtype=np.float64),
+            "face_index": np.array(self.face_index, dtype=np.int64),
+            "source_point": np.array(self.source_point, dtype=np.int64),
+        }
+        points, triangles, st = arrays["points"], arrays["triangles"], arrays["st"]
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise MeshError(f"points must be (V, 3), got shape {points.shape}")
+        n_vertices = len(points)
+        if triangles.ndim != 2 or triangles.shape[1] != 3:
+            raise MeshError(f"triangles must be (T, 3), got shape {triangles.shape}")
+        if st.shape != (n_vertices, 2):
+            raise MeshError(f"st must be (V, 2) = ({n_vertices}, 2), got shape {st.shape}")
+        if arrays["face_index"].shape != (len(triangles),):
+            raise MeshError(
+                f"face_index must have one entry per triangle ({len(triangles)}), "
+                f"got shape {arrays['face_index'].shape}"
+            )
+        if arrays["source_point"].shape != (n_vertices,):
+            raise MeshError(
+                f"source_point must have one entry per vertex ({n_vertices}), "
+                f"got shape {arrays['source_point'].shape}"
+            )
+        if triangles.size and (triangles.min() < 0 or triangles.max() >= n_vertices):
+            raise MeshError(
+                f"triangle vertex indices must lie in [0, {n_vertices}), "
+                f"got [{triangles.min()}, {triangles.max()}]"
+            )
+        if not np.all(np.isfinite(points)):
+            raise MeshError(f"points hold {np.count_nonzero(~np.isfinite(points))} non-finite values")
+        if not np.all(np.isfinite(st)):
+            raise MeshError(f"st holds {np.count_nonzero(~np.isfinite(st))} non-finite values")
+        if np.any(arrays["source_point"] < 0):
+            raise MeshError("source_point indices must be non-negative")
+        for name, array in arrays.items():
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+
+    @property
+    def n_source_points(self) -> int:
+        """The number of points of the original (unsplit) mesh."""
+        return int(self.source_point.max()) + 1 if len(self.source_point) else 0
+
+    def source_points(self) -> np.ndarray:
+        """The original mesh's points (n_source_points, 3), gathered back from the split vertices.
+
+        Seam copies of a point hold the same position, so any copy will do; the warp moves
+        copies identically, so writing its result through this gives the over of the
+        original ``points`` attribute.
+        """
+        out = np.zeros((self.n_source_points, 3))
+        out[self.source_point] = self.points
+        return out
+
+
+def _as_time_code(time):
+    from pxr import Usd
+
+    return time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(time)
+
+
+def mesh_from_usd(prim, time, *, st_primvar: str = "st") -> TriMesh:
+    """Read a ``UsdGeom.Mesh`` at a time code as a world-space, seam-split :class:`TriMesh`.
+
+    The prim's local-to-world transform at ``time`` is applied; polygons are fan-triangulated
+    (exact for the convex faces models use); holes (``holeIndices``) are dropped; a
+    ``leftHanded`` orientation is flipped so triangles are always counter-clockwise from the
+    front. ``st`` may be vertex, varying or faceVarying, indexed or not: each distinct
+    (point, st) pair becomes one vertex, so a faceVarying seam yields two (§3b: the model
+    needs a global parameterization; §4.1 renders it per vertex).
+
+    Parameters
+    ----------
+    prim : Usd.Prim
+        A ``UsdGeom.Mesh`` prim.
+    time : float or Usd.TimeCode
+        The time code to evaluate points, transform and st at.
+    st_primvar : str
+        The texture-coordinate primvar's name, without ``primvars:`` (glTF conversions
+        use ``st0``).
+
+    Raises
+    ------
+    MeshError
+        If the prim is not a mesh, has no such primvar, or its topology or values are bad;
+        the message names the prim path.
+    """
+    from pxr import UsdGeom
+
+    path = prim.GetPath()
+    if not prim.IsA(UsdGeom.Mesh):
+        raise MeshError(f"{path}: not a UsdGeom.Mesh (type {prim.GetTypeName()!r})")
+    tc = _as_time_code(time)
+    geom = UsdGeom.Mesh(prim)
+    points = geom.GetPointsAttr().Get(tc)
+    counts = geom.GetFaceVertexCountsAttr().Get(tc)
+    indices = geom.GetFaceVertexIndicesAttr().Get(tc)
+    if points is None or counts is None or indices is None:
+        raise MeshError(f"{path}: mesh lacks points, faceVertexCounts or faceVertexIndices at time {tc}")
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    counts = np.asarray(counts, dtype=np.int64)
+    indices = np.asarray(indices, dtype=np.int64)
+    if counts.sum() != len(indices):
+        raise MeshError(
+            f"{path}: faceVertexCounts sum to {counts.sum()} but there are {len(indices)} faceVertexIndices"
+        )
+    if np.any(counts < 3):
+        raise MeshError(f"{path}: {np.count_nonzero(counts < 3)} faces have fewer than 3 vertices")
+    if indices.size and (indices.min() < 0 or indices.max() >= len(points)):
+        raise MeshError(f"{path}: faceVertexIndices reach outside the {len(points)} points")
+
+    primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(st_primvar)
+    if not primvar or not primvar.HasValue():
+        raise MeshError(
+            f"{path}: mesh has no primvars:{st_primvar} (texture coordinates); celtex needs a "
+            "global (u, v) parameterization on every model"
+        )
+    st_values = primvar.ComputeFlattened(tc)
+    if st_values is None:
+        raise MeshError(f"{path}: primvars:{st_primvar} has no value at time {tc}")
+    st_values = np.asarray(st_values, dtype=np.float64).reshape(-1, 2)
+    interpolation = primvar.GetInterpolation()
+    if interpolation in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
+        expected = len(points)
+        corner_st_source = indices
+    elif interpolation == UsdGeom.Tokens.faceVarying:
+        expected = len(indices)
+        corner_st_source = np.arange(len(indices))
+    else:
+        raise MeshError(
+            f"{path}: primvars:{st_primvar} has {interpolation!r} interpolation; "
+            "need vertex, varying or faceVarying"
+        )
+    if len(st_values) != expected:
+        raise MeshError(
+            f"{path}: primvars:{st_primvar} has {len(st_values)} values, "
+            f"{interpolation} interpolation needs {expected}"
+        )
+    corner_st = st_values[corner_st_source]
+
+    world = _local_to_world(geom, tc)
+    points_world = points @ world[:3, :3].T + world[:3, 3]
+
+    keep_face = np.ones(len(counts), dtype=bool)
+    holes = geom.GetHoleIndicesAttr().Get(tc)
+    if holes is not None and len(holes):
+        keep_face[np.asarray(holes, dtype=np.int64)] = False
+
+    # One vertex per distinct (point, st) pair; np.unique sorts by point index first.
+    keys = np.column_stack([indices.astype(np.float64), corner_st])
+    unique_keys, corner_vertex = np.unique(keys, axis=0, return_inverse=True)
+    corner_vertex = corner_vertex.reshape(-1)
+    source_point = unique_keys[:, 0].astype(np.int64)
+
+    triangles, face_index = _fan_triangulate(counts, corner_vertex)
+    keep = keep_face[face_index]
+    triangles, face_index = triangles[keep], face_index[keep]
+    orientation = geom.GetOrientationAttr().Get(tc)
+    if orientation == UsdGeom.Tokens.leftHanded:
+        triangles = triangles[:, ::-1]
+    if np.linalg.det(world[:3, :3]) < 0:  # a mirroring transform flips the winding too
+        triangles = triangles[:, ::-1]
+    try:
+        return TriMesh(
+            points=points_world[source_point],
+            triangles=triangles,
+            st=unique_keys[:, 1:],
+            face_index=face_index,
+            source_point=source_point,
+            periodic_u=bool(prim.GetAttribute("celtex:periodicU").Get() or False),
+            periodic_v=bool(prim.GetAttribute("celtex:periodicV").Get() or False),
+        )
+    except MeshError as error:
+        raise MeshError(f"{path}: {error}") from None
+
+
+def _local_to_world(geom, tc) -> np.ndarray:
+    """The prim's local-to-world matrix at ``tc`` in the column-vector convention."""
+    return np.array(geom.ComputeLocalToWorldTransform(tc), dtype=np.float64).T
+
+
+def _fan_triangulate(counts: np.ndarray, corner_vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fan-triangulate polygons: face corners (c0, ck, ck+1) for k = 1 .. n-2."""
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    n_tris = counts - 2
+    tri_face = np.repeat(np.arange(len(counts)), n_tris)
+    first_tri = np.concatenate([[0], np.cumsum(n_tris)[:-1]])
+    k = np.arange(int(n_tris.sum())) - np.repeat(first_tri, n_tris) + 1
+    base = starts[tri_face]
+    corners = np.stack([base, base + k, base + k + 1], axis=1)
+    return corner_vertex[corners], tri_face
+
+
+def write_usd_mesh(stage, path: str, mesh: TriMesh):
+    """Define a ``UsdGeom.Mesh`` at ``path`` holding ``mesh`` (in the prim's local space).
+
+    The original points are written (gathered through ``source_point``), with one triangle
+    per face, and ``primvars:st`` as vertex interpolation where every point has one st, or
+    faceVarying (indexed) where seams split points, so :func:`mesh_from_usd` reads back the
+    same split. Periodicity is recorded in the custom attributes ``celtex:periodicU`` and
+    ``celtex:periodicV``.
+
+    Returns
+    -------
+    UsdGeom.Mesh
+    """
+    from pxr import Sdf, UsdGeom, Vt
+
+    geom = UsdGeom.Mesh.Define(stage, path)
+    source = mesh.source_point
+    geom.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(mesh.source_points().astype(np.float32)))
+    geom.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(mesh.triangles), 3, dtype=np.int32)))
+    geom.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(source[mesh.triangles].reshape(-1).astype(np.int32)))
+    geom.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    geom.CreateDoubleSidedAttr(True)
+    low, high = mesh.points.min(axis=0), mesh.points.max(axis=0)
+    geom.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([low, high]).astype(np.float32)))
+    seams = len(np.unique(source)) != len(source)
+    primvars = UsdGeom.PrimvarsAPI(geom)
+    if seams:
+        st = primvars.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.faceVarying)
+        st.Set(Vt.Vec2fArray.FromNumpy(mesh.st.astype(np.float32)))
+        st.SetIndices(Vt.IntArray.FromNumpy(mesh.triangles.reshape(-1).astype(np.int32)))
+    else:
+        st = primvars.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+        by_point = np.zeros((mesh.n_source_points, 2), dtype=np.float32)
+        by_point[source] = mesh.st
+        st.Set(Vt.Vec2fArray.FromNumpy(by_point))
+    prim = geom.GetPrim()
+    for name, value in (("celtex:periodicU", mesh.periodic_u), ("celtex:periodicV", mesh.periodic_v)):
+        if value:
+            prim.CreateAttribute(name, Sdf.ValueTypeNames.Bool, custom=True, variability=Sdf.VariabilityUniform).Set(True)
+    return geom
+
+
+def _grid_triangles(n_u: int, n_v: int) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles of a (n_u + 1) x (n_v + 1) vertex grid indexed ``j * (n_u + 1) + i``.
+
+    Each cell (i, j) gives two counter-clockwise triangles (seen with u right, v up) that
+    share face index ``j * n_u + i``.
+    """
+    i, j = np.meshgrid(np.arange(n_u), np.arange(n_v))
+    i, j = i.reshape(-1), j.reshape(-1)
+    row = n_u + 1
+    a, b = j * row + i, j * row + i + 1
+    c, d = (j + 1) * row + i + 1, (j + 1) * row + i
+    triangles = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    cell = j * n_u + i
+    order = np.argsort(np.concatenate([cell, cell]), kind="stable")
+    return triangles[order], np.concatenate([cell, cell])[order]
+
+
+def _grid_st(n_u: int, n_v: int) -> np.ndarray:
+    u, v = np.meshgrid(np.linspace(0.0, 1.0, n_u + 1), np.linspace(0.0, 1.0, n_v + 1))
+    return np.column_stack([u.reshape(-1), v.reshape(-1)])
+
+
+def _check_resolution(n_u: int, n_v: int, *, min_u: int = 1, min_v: int = 1) -> None:
+    if int(n_u) != n_u or int(n_v) != n_v or n_u < min_u or n_v < min_v:
+        raise MeshError(f"need integer n_u >= {min_u} and n_v >= {min_v}, got n_u={n_u}, n_v={n_v}")
+
+
+def grid_patch(width: float, height: float, n_u: int, n_v: int) -> TriMesh:
+    """A planar ``width`` x ``height`` rectangle in the z = 0 plane, centred on the origin.
+
+    u runs along +x and v along +y, st = (u, v) with (0, 0) at (-width/2, -height/2); the
+    front faces +z. Each of the n_u x n_v cells is one face (two triangles).
+    """
+    _check_resolution(n_u, n_v)
+    st = _grid_st(n_u, n_v)
+    points = np.column_stack([(st[:, 0] - 0.5) * width, (st[:, 1] - 0.5) * height, np.zeros(len(st))])
+    triangles, face = _grid_triangles(n_u, n_v)
+    return TriMesh(points, triangles, st, face, np.arange(len(st)))
+
+
+def uv_sphere(radius: float, n_u: int, n_v: int) -> TriMesh:
+    """A sphere about the origin with poles on the y axis: the paper's ball (§7, Figure 11).
+
+    The analytic parameterization, exact at the vertices, is
+
+        x = r sin(pi v) sin(2 pi u),  y = -r cos(pi v),  z = r sin(pi v) cos(2 pi u),
+
+    so v runs from the south pole (v = 0) to the north pole (v = 1) and u turns
+    counter-clockwise about +y starting on +z. u is periodic: the seam column u = 1 repeats
+    the points of u = 0 with their own st, and each pole is one point split into n_u
+    vertices at u = (i + 0.5) / n_u, so st is continuous on every triangle.
+    """
+    _check_resolution(n_u, n_v, min_u=3, min_v=2)
+    row = n_u + 1
+    u_ring, v_ring = np.meshgrid(np.arange(row) / n_u, np.arange(1, n_v) / n_v)
+    u_pole = (np.arange(n_u) + 0.5) / n_u
+    st = np.concatenate([
+        np.column_stack([u_pole, np.zeros(n_u)]),
+        np.column_stack([u_ring.reshape(-1), v_ring.reshape(-1)]),
+        np.column_stack([u_pole, np.ones(n_u)]),
+    ])
+    theta, phi = 2.0 * np.pi * st[:, 0], np.pi * st[:, 1]
+    ring = np.sin(phi)
+    points = radius * np.column_stack([ring * np.sin(theta), -np.cos(phi), ring * np.cos(theta)])
+    points[:n_u] = (0.0, -radius, 0.0)
+    points[-n_u:] = (0.0, radius, 0.0)
+
+    # Source points: south pole 0, ring points (seam column shares i = 0), north pole last.
+    ring_i, ring_j = np.meshgrid(np.arange(row), np.arange(n_v - 1))
+    ring_source = 1 + ring_j.reshape(-1) * n_u + ring_i.reshape(-1) % n_u
+    north = 1 + (n_v - 1) * n_u
+    source = np.concatenate([np.zeros(n_u, np.int64), ring_source, np.full(n_u, north)])
+
+    i = np.arange(n_u)
+    first_ring = n_u
+    south = np.stack([i, first_ring + i + 1, first_ring + i], axis=1)  # counter-clockwise from outside
+    cells, cell_face = _grid_triangles(n_u, n_v - 2)
+    last_ring = first_ring + (n_v - 2) * row
+    north_tris = np.stack([last_ring + i, last_ring + i + 1, first_ring + (n_v - 1) * row + i], axis=1)
+    triangles = np.concatenate([south, cells + first_ring, north_tris])
+    face = np.concatenate([i, cell_face + n_u, i + n_u + n_u * (n_v - 2)])
+    return TriMesh(points, triangles, st, face, source, periodic_u=True)
+
+
+def bent_sheet(
+    width: float, depth: float, height: float, n_u: int, n_v: int, *, curl_fraction: float = 0.5
+) -> TriMesh:
+    """A carpet patch like the paper's Figure 3: a flat floor rising at the back into a curl.
+
+    The patch is ``width`` wide along x (u) and its v runs from the front edge (v = 0, at
+    z = +depth/2 on the floor y = 0) back along -z; the last ``curl_fraction`` of v rolls
+    up and over, forward, along three quarters of a circle of radius ``height`` / 2, so the
+    sheet ends hanging over the floor. From a camera in front and above, it shows four
+    borders (u = 0, u = 1, v = 0, v = 1) and an upper and a lower silhouette where the curl
+    turns over. The front (top of the floor) faces +y.
+    """
+    _check_resolution(n_u, n_v, min_v=2)
+    if not 0.0 < curl_fraction < 1.0:
+        raise MeshError(f"curl_fraction must lie in (0, 1), got {curl_fraction}")
+    st = _grid_st(n_u, n_v)
+    u, v = st[:, 0], st[:, 1]
+    x = (u - 0.5) * width
+    flat_end = 1.0 - curl_fraction
+    radius = height / 2.0
+    floor_len = depth * flat_end
+    on_floor = v <= flat_end
+    angle = np.where(on_floor, 0.0, (v - flat_end) / curl_fraction * 1.5 * np.pi)
+    back_z = depth / 2.0 - floor_len
+    z = np.where(on_floor, depth / 2.0 - v / flat_end * floor_len, back_z - radius * np.sin(angle))
+    y = np.where(on_floor, 0.0, radius * (1.0 - np.cos(angle)))
+    points = np.column_stack([x, y, z])
+    # u along +x and v along -z: counter-clockwise in (u, v) already faces up (+y).
+    triangles, face = _grid_triangles(n_u, n_v)
+    return TriMesh(points, triangles, st, face, np.arange(len(st)))
