@@ -376,32 +376,38 @@ def uv_sphere(radius: float, n_u: int, n_v: int) -> TriMesh:
 
 
 def bent_sheet(
-    width: float, depth: float, height: float, n_u: int, n_v: int, *, curl_fraction: float = 0.5
+    width: float, depth: float, height: float, n_u: int, n_v: int, *,
+    curl_fraction: float = 0.5, curl_turns: float = 1.125, end_radius: float = 0.5,
 ) -> TriMesh:
     """A carpet patch like the paper's Figure 3: a flat floor rising at the back into a curl.
 
-    The patch is ``width`` wide along x (u) and its v runs from the front edge (v = 0, at
-    z = +depth/2 on the floor y = 0) back along -z; the last ``curl_fraction`` of v rolls
-    up and over, forward, along three quarters of a circle of radius ``height`` / 2, so the
-    sheet ends hanging over the floor. From a camera in front and above, it shows four
-    borders (u = 0, u = 1, v = 0, v = 1) and an upper and a lower silhouette where the curl
-    turns over. The front (top of the floor) faces +y.
+    The patch is ``width`` wide along x (u, centred) and its v runs from the front edge
+    (v = 0, at z = +depth/2 on the floor y = 0) back along -z. The last ``curl_fraction``
+    of v rolls up, over and forward into a spiral of ``curl_turns`` turns about a fixed
+    axis at height ``height`` / 2 whose radius shrinks linearly from ``height`` / 2 to
+    ``end_radius`` times that, so the roll never meets itself. Seen from a camera in front
+    at about the roll's height it shows the four borders (u = 0, u = 1, v = 0, v = 1) and
+    an upper (top of the roll) and a lower (bottom of the inner turn) silhouette, the
+    features §3 and §4.1 list for the carpet. The front side (top of the floor) faces +y.
     """
     _check_resolution(n_u, n_v, min_v=2)
     if not 0.0 < curl_fraction < 1.0:
         raise MeshError(f"curl_fraction must lie in (0, 1), got {curl_fraction}")
+    if curl_turns <= 0.0 or not 0.0 < end_radius <= 1.0:
+        raise MeshError(f"need curl_turns > 0 and end_radius in (0, 1], got {curl_turns}, {end_radius}")
     st = _grid_st(n_u, n_v)
     u, v = st[:, 0], st[:, 1]
-    x = (u - 0.5) * width
     flat_end = 1.0 - curl_fraction
-    radius = height / 2.0
-    floor_len = depth * flat_end
+    floor_length = depth * flat_end
+    back_z = depth / 2.0 - floor_length
+    axis_height = height / 2.0
+    along_curl = np.clip((v - flat_end) / curl_fraction, 0.0, 1.0)
+    angle = along_curl * 2.0 * np.pi * curl_turns
+    radius = axis_height * (1.0 - (1.0 - end_radius) * along_curl)
     on_floor = v <= flat_end
-    angle = np.where(on_floor, 0.0, (v - flat_end) / curl_fraction * 1.5 * np.pi)
-    back_z = depth / 2.0 - floor_len
-    z = np.where(on_floor, depth / 2.0 - v / flat_end * floor_len, back_z - radius * np.sin(angle))
-    y = np.where(on_floor, 0.0, radius * (1.0 - np.cos(angle)))
-    points = np.column_stack([x, y, z])
+    z = np.where(on_floor, depth / 2.0 - v / flat_end * floor_length, back_z - radius * np.sin(angle))
+    y = np.where(on_floor, 0.0, axis_height - radius * np.cos(angle))
+    points = np.column_stack([(u - 0.5) * width, y, z])
     # u along +x and v along -z: counter-clockwise in (u, v) already faces up (+y).
     triangles, face = _grid_triangles(n_u, n_v)
     return TriMesh(points, triangles, st, face, np.arange(len(st)))
