@@ -1,0 +1,182 @@
+"""The ``celtex`` command.
+
+Exit codes: 0 success; 1 a node failed (the message names node, frame, file and cause);
+2 bad usage or an invalid shot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from .cache import Cache
+from .declare import describe
+from .errors import NodeFailure
+from .frames import parse_frames
+from .registry import registry
+from .shot import ShotError, load_shot
+
+EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+def _shot_and_cache(args):
+    shot = load_shot(args.shot, cache_dir=args.cache)
+    return shot, Cache(shot.cache_dir)
+
+
+def cmd_render(args) -> int:
+    from .execute import render
+
+    shot, cache = _shot_and_cache(args)
+    frames = parse_frames(args.frames) if args.frames else shot.frames
+    outside = sorted(set(frames) - set(shot.frames))
+    if outside:
+        print(f"celtex: frames {outside} are outside the shot's range {shot.frames[0]}-{shot.frames[-1]}", file=sys.stderr)
+        return EXIT_USAGE
+    report = render(shot, frames, cache, workers=args.workers, out_dir=args.out,
+                    progress=not args.quiet, explain=print if args.explain else None)
+    print(f"celtex: {len(frames)} frames of {shot.path.name} in {report.seconds:.1f} s; cache {cache.root}")
+    for node, counts in report.counts().items():
+        bits = ", ".join(f"{counts[s]} {s}" for s in ("computed", "cached", "failed", "skipped") if counts[s])
+        print(f"  {node:<32} {bits}")
+    if report.written:
+        print(f"  wrote {len(report.written)} output files, e.g. {report.written[-1]}")
+    for failure in report.failures:
+        print(f"celtex: error: {failure}", file=sys.stderr)
+    return EXIT_NODE_FAILED if report.failures else EXIT_OK
+
+
+def cmd_frame(args) -> int:
+    args.frames = str(args.frame)
+    return cmd_render(args)
+
+
+def cmd_graph(args) -> int:
+    shot = load_shot(args.shot, cache_dir=args.cache)
+    if args.dot:
+        print("digraph celtex {\n  rankdir=LR;\n  node [shape=box, fontname=Helvetica];")
+        for path, node in shot.nodes.items():
+            varying = shot.time_varying_params(node)
+            label = f"{path.rsplit('/', 1)[-1]}\\n({node.type.name})" + (f"\\nanimated: {', '.join(varying)}" if varying else "")
+            print(f'  "{path}" [label="{label}"];')
+            for name, wires in node.wires.items():
+                for w in wires:
+                    print(f'  "{w.node}" -> "{path}" [label="{w.output} → {name}"];')
+        print("}")
+        return EXIT_OK
+    print(f"shot {shot.path}  frames {shot.frames[0]}-{shot.frames[-1]}  resolution {shot.resolution[0]}x{shot.resolution[1]}")
+    for path, node in shot.nodes.items():
+        print(f"{path}  ({node.type.name} v{node.type.version}{', frame-varying' if node.type.frame_varying else ''})")
+        for name, wires in node.wires.items():
+            for w in wires:
+                print(f"    inputs:{name} <- {w.node}.outputs:{w.output}")
+        varying = shot.time_varying_params(node)
+        if varying:
+            print(f"    varies in time: {', '.join('inputs:' + v for v in varying)}")
+    for out in shot.outputs:
+        print(f"output {out.name}: {out.node}.outputs:{out.output} -> {out.path}")
+    return EXIT_OK
+
+
+def cmd_nodes(args) -> int:
+    reg = registry()
+    for t in reg.types():
+        print(describe(t))
+        print(f"  from {reg.origin(t.name)}\n")
+    if not reg.names():
+        print("no node types registered")
+    return EXIT_OK
+
+
+def cmd_schema(args) -> int:
+    from .schema import builtin_node_types, generate
+
+    usda, plug = generate(builtin_node_types())
+    out = Path(args.out)
+    targets = {out / "generatedSchema.usda": usda, out / "plugInfo.json": plug}
+    if args.check:
+        stale = [str(p) for p, text in targets.items() if not p.exists() or p.read_text() != text]
+        if stale:
+            print(f"celtex: schema out of date: {', '.join(stale)}; run `celtex schema`", file=sys.stderr)
+            return EXIT_NODE_FAILED
+        print("schema up to date")
+        return EXIT_OK
+    for path, text in targets.items():
+        path.write_text(text)
+        print(f"wrote {path}")
+    return EXIT_OK
+
+
+def cmd_cache(args) -> int:
+    cache = Cache(Path(args.cache or os.environ.get("CELTEX_CACHE") or ".celtex/cache"))
+    if args.action == "info":
+        stats = cache.info()
+        print(f"cache {cache.root}")
+        for node_type, s in stats.items():
+            print(f"  {node_type:<20} {s['entries']:>6} entries  {s['bytes'] / 1e6:>9.1f} MB")
+        total = sum(s["bytes"] for s in stats.values())
+        print(f"  {'total':<20} {sum(s['entries'] for s in stats.values()):>6} entries  {total / 1e6:>9.1f} MB")
+    else:
+        removed = cache.gc(older_than_days=args.older_than)
+        print(f"cache {cache.root}: removed " + ", ".join(f"{n} {k}" for k, n in removed.items()))
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="celtex", description="Texture mapping for cel animation, as a cached node graph.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def shot_command(name, help_text):
+        p = sub.add_parser(name, help=help_text)
+        p.add_argument("shot", help="the shot layer (shot.usda)")
+        p.add_argument("--cache", help="cache folder (default: the shot's cacheDir, $CELTEX_CACHE, or .celtex/cache beside the shot)")
+        return p
+
+    for name, help_text in (("render", "render frames of a shot"), ("frame", "render one frame in this process")):
+        p = shot_command(name, help_text)
+        if name == "render":
+            p.add_argument("--frames", help="frames to render, e.g. 1-23,30-40x2 (default: the shot's range)")
+            p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+        else:
+            p.add_argument("frame", type=int)
+            p.set_defaults(workers=1)
+        p.add_argument("--explain", action="store_true", help="say for every node and frame whether it was computed or found, and why")
+        p.add_argument("--out", type=Path, help="write terminal outputs under this folder instead of beside the shot")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.set_defaults(func=cmd_render if name == "render" else cmd_frame)
+    p = shot_command("graph", "print the shot's node graph")
+    p.add_argument("--dot", action="store_true", help="write Graphviz text")
+    p.set_defaults(func=cmd_graph)
+    sub.add_parser("nodes", help="list every node type with its parameters").set_defaults(func=cmd_nodes)
+    p = sub.add_parser("schema", help="generate the USD codeless schema from the node declarations")
+    from celtex.schemas import SCHEMA_DIR
+    p.add_argument("--out", default=str(SCHEMA_DIR), help="folder to write (default: the installed schemas/)")
+    p.add_argument("--check", action="store_true", help="only check the files are up to date")
+    p.set_defaults(func=cmd_schema)
+    p = sub.add_parser("cache", help="inspect or clean a cache")
+    p.add_argument("action", choices=["info", "gc"])
+    p.add_argument("--cache", help="cache folder (default: $CELTEX_CACHE or ./.celtex/cache)")
+    p.add_argument("--older-than", type=float, metavar="DAYS", help="gc: also remove entries not used for DAYS")
+    p.set_defaults(func=cmd_cache)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ShotError as exc:
+        print(f"celtex: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except ValueError as exc:  # bad frame lists and other usage errors
+        print(f"celtex: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except NodeFailure as exc:
+        print(f"celtex: error: {exc}", file=sys.stderr)
+        return EXIT_NODE_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

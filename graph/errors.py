@@ -1,0 +1,27 @@
+"""Errors that reach the user: each names the node, the frame and the file at fault."""
+
+from __future__ import annotations
+
+
+class BadInput(Exception):
+    """Raised by a node's compute for bad input it read: say what and which file."""
+
+    def __init__(self, message: str, *, file: str | None = None) -> None:
+        super().__init__(message)
+        self.file = file
+
+
+class NodeFailure(Exception):
+    """A node failed at a frame (exit code 1). Carries everything the message needs."""
+
+    def __init__(self, node: str, node_type: str, frame: float, cause: str, *, file: str | None = None) -> None:
+        self.node, self.node_type, self.frame, self.cause, self.file = node, node_type, frame, cause, file
+        where = f" reading {file}" if file else ""
+        super().__init__(f"node {node} ({node_type}) failed at frame {frame:g}{where}: {cause}")
+
+    def __reduce__(self):  # survives pickling across process pools and Dask workers
+        return (_rebuild, (self.node, self.node_type, self.frame, self.cause, self.file))
+
+
+def _rebuild(node, node_type, frame, cause, file):
+    return NodeFailure(node, node_type, frame, cause, file=file)

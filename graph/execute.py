@@ -1,0 +1,181 @@
+"""Executors: run a plan's tasks in this process or in a local process pool.
+
+Tasks run as soon as their upstream tasks are done; a failed task fails only the tasks that
+need it, so the other frames finish. After the run, terminal outputs are written where the
+shot's ``CeltexOutput`` prims say, and the history that ``--explain`` compares against is
+updated.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import shutil
+import sys
+import time
+import uuid
+from collections import Counter, defaultdict
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .cache import Cache
+from .evaluate import Outcome, Plan, Task, make_plan, run_task
+from .history import History, explain_change
+from .shot import Shot, load_shot
+
+
+@dataclass
+class RunReport:
+    outcomes: dict[str, Outcome]
+    plan: Plan
+    written: list[Path] = field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def failures(self):
+        return self.plan.failures + [o.error for o in self.outcomes.values() if o.error is not None]
+
+    def counts(self) -> dict[str, Counter]:
+        per_node: dict[str, Counter] = defaultdict(Counter)
+        for o in self.outcomes.values():
+            per_node[o.node][o.status] += 1
+        return per_node
+
+
+class Progress:
+    """A one-line progress bar on a terminal; a line per tenth of the work otherwise."""
+
+    def __init__(self, total: int, stream=sys.stderr, enabled: bool = True) -> None:
+        self.total, self.stream, self.enabled = total, stream, enabled
+        self.done = 0
+        self.counts: Counter = Counter()
+        self.tty = stream.isatty()
+        self._last_tenth = -1
+
+    def update(self, outcome: Outcome) -> None:
+        self.done += 1
+        self.counts[outcome.status] += 1
+        if not self.enabled:
+            return
+        c = self.counts
+        text = (f"{self.done}/{self.total} tasks  computed {c['computed']}  cached {c['cached']}"
+                f"  failed {c['failed'] + c['skipped']}  ({outcome.node} frame {outcome.frame})")
+        if self.tty:
+            filled = int(30 * self.done / max(self.total, 1))
+            self.stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {text}\x1b[K")
+            if self.done == self.total:
+                self.stream.write("\n")
+        elif (tenth := 10 * self.done // max(self.total, 1)) != self._last_tenth:
+            self._last_tenth = tenth
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+
+def run_serial(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress) -> dict[str, Outcome]:
+    outcomes: dict[str, Outcome] = {}
+    for task in tasks:
+        if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
+            outcome = Outcome(task.key, task.node, task.frame, "skipped")
+        else:
+            outcome = run_task(shot, task, cache)
+        outcomes[task.key] = outcome
+        progress.update(outcome)
+    return outcomes
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(shot_path: str, cache_dir: str) -> None:
+    _WORKER["shot"] = load_shot(shot_path, cache_dir=cache_dir)
+    _WORKER["cache"] = Cache(Path(cache_dir))
+
+
+def _run_in_worker(task: Task) -> Outcome:
+    return run_task(_WORKER["shot"], task, _WORKER["cache"])
+
+
+def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, workers: int) -> dict[str, Outcome]:
+    """Run tasks in ``workers`` spawned processes, each as soon as its dependencies are done."""
+    outcomes: dict[str, Outcome] = {}
+    pending = {t.key: t for t in tasks}
+    context = multiprocessing.get_context("spawn")  # no fork: USD and GL state stay per process
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                             initargs=(str(shot.path), str(cache.root))) as pool:
+        running = {}
+        while pending or running:
+            for key, task in list(pending.items()):
+                if any(d in pending or any(t.key == d for t in running.values()) for d in task.deps):
+                    continue
+                del pending[key]
+                if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
+                    outcomes[key] = Outcome(key, task.node, task.frame, "skipped")
+                    progress.update(outcomes[key])
+                elif cache.lookup(task.node_type, key) is not None:
+                    outcomes[key] = Outcome(key, task.node, task.frame, "cached")
+                    progress.update(outcomes[key])
+                else:
+                    running[pool.submit(_run_in_worker, task)] = task
+            if not running:
+                continue
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                task = running.pop(future)
+                outcomes[task.key] = future.result()
+                progress.update(outcomes[task.key])
+    return outcomes
+
+
+def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome], cache: Cache,
+                           out_dir: Path | None) -> list[Path]:
+    """Link (or copy) each frame's terminal cache entries to the shot's output paths."""
+    written = []
+    for frame, keys in sorted(plan.keys.items()):
+        for out in shot.outputs:
+            key = keys[out.node]
+            if outcomes[key].status not in ("computed", "cached"):
+                continue
+            entry = cache.lookup(shot.nodes[out.node].type.name, key)
+            dest = shot.output_path(out, frame, out_dir)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:8]}")
+            try:
+                os.link(entry.files[out.output], tmp)
+            except OSError:
+                shutil.copyfile(entry.files[out.output], tmp)
+            os.replace(tmp, dest)
+            written.append(dest)
+    return written
+
+
+def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int = 1, out_dir: Path | None = None,
+           progress: bool = True, explain=None) -> RunReport:
+    """Plan and run ``frames`` of ``shot``; ``explain(line)`` receives a line per node and frame."""
+    plan = make_plan(shot, frames, cache)
+    history = History(cache.root / "history.sqlite")
+    previous = {}
+    if explain is not None:
+        previous = {(f, n): history.get(str(shot.path), n, f) for f, keys in plan.keys.items() for n in keys}
+        found_before = {k for k in plan.tasks if cache.lookup(plan.tasks[k].node_type, k) is not None}
+    tasks = list(plan.tasks.values())
+    bar = Progress(len(tasks), enabled=progress)
+    start = time.perf_counter()
+    outcomes = run_serial(shot, tasks, cache, bar) if workers <= 1 else run_pool(shot, tasks, cache, bar, workers)
+    report = RunReport(outcomes, plan)
+    report.written = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
+    if explain is not None:
+        for frame, keys in sorted(plan.keys.items()):
+            for node, key in keys.items():
+                task = plan.tasks[key]
+                status = "found" if key in found_before else outcomes[key].status
+                if status == "computed" and task.frame != frame:
+                    status, why = "shared", f"same key as frame {task.frame} (does not vary in time)"
+                elif status == "computed":
+                    why = explain_change(previous[frame, node], task.ingredients)
+                else:
+                    why = ""
+                explain(f"frame {frame:>4}  {node:<32} {status}{': ' + why if why else ''}")
+    history.record(str(shot.path), plan)
+    report.seconds = time.perf_counter() - start
+    return report

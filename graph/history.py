@@ -1,0 +1,55 @@
+"""What each (shot, node, frame) last evaluated to, so ``--explain`` can say what changed."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+
+
+class History:
+    def __init__(self, db_path: Path) -> None:
+        self.db_path = db_path
+
+    def _connect(self) -> sqlite3.Connection:
+        con = sqlite3.connect(self.db_path, timeout=30)
+        con.execute("CREATE TABLE IF NOT EXISTS evals (shot TEXT, node TEXT, frame INTEGER, key TEXT, "
+                    "ingredients TEXT, PRIMARY KEY (shot, node, frame))")
+        return con
+
+    def get(self, shot: str, node: str, frame: int) -> dict | None:
+        with self._connect() as con:
+            row = con.execute("SELECT ingredients FROM evals WHERE shot=? AND node=? AND frame=?",
+                              (shot, node, frame)).fetchone()
+        return json.loads(row[0]) if row else None
+
+    def record(self, shot: str, plan) -> None:
+        rows = [(shot, node, frame, key, json.dumps(plan.tasks[key].ingredients, sort_keys=True))
+                for frame, keys in plan.keys.items() for node, key in keys.items()]
+        try:
+            with self._connect() as con:
+                con.executemany("INSERT OR REPLACE INTO evals VALUES (?, ?, ?, ?, ?)", rows)
+        except sqlite3.Error:
+            pass  # history only serves --explain; a locked database must not fail a render
+
+
+def explain_change(before: dict | None, after: dict) -> str:
+    """Why a node recomputed: the ingredients that differ from its last evaluation."""
+    if before is None:
+        return "first evaluation of this node and frame"
+    if before == after:
+        return "its cache entry was missing or damaged"
+    reasons = []
+    if before.get("version") != after["version"]:
+        reasons.append(f"type version {before.get('version')} -> {after['version']}")
+    for name in sorted(set(before.get("params", {})) | set(after["params"])):
+        old, new = before.get("params", {}).get(name), after["params"].get(name)
+        if old != new:
+            kind = "file" if isinstance(new, dict) and "file" in new else "prim" if isinstance(new, dict) and "prim" in new else "value"
+            reasons.append(f"inputs:{name} {kind} changed" if kind != "value" else f"inputs:{name} {old!r} -> {new!r}")
+    for name in sorted(set(before.get("inputs", {})) | set(after["inputs"])):
+        if before.get("inputs", {}).get(name) != after["inputs"].get(name):
+            reasons.append(f"upstream of inputs:{name} changed")
+    if before.get("frame") != after.get("frame"):
+        reasons.append("frame")
+    return ", ".join(reasons) or "ingredients changed"

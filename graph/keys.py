@@ -1,0 +1,82 @@
+"""Cache keys: what a node reads at a frame, hashed (DESIGN.md, "The engine contract").
+
+A node's key for a frame is the SHA-256 of its type and version, its parameters resolved at
+that frame, the keys of its upstream outputs, the content digests of the external files it
+reads, and the digests of the USD prims it reads (their attribute values at the frame). Not
+its name or prim path, so identical nodes share an entry, and not the frame, unless the
+type is frame-varying: a node whose inputs do not vary in time has one key for the shot.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def canonical_json(value: Any) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def hash_ingredients(ingredients: dict) -> str:
+    return hashlib.sha256(canonical_json(ingredients).encode()).hexdigest()[:32]
+
+
+def prim_digest(prim, frame: float) -> str:
+    """Digest of everything a node can read from ``prim`` at ``frame``: its world transform,
+    and the type and attribute values of every prim in its subtree at that time code."""
+    from pxr import Usd, UsdGeom
+
+    time = Usd.TimeCode(frame)
+    h = hashlib.sha256()
+    if prim.IsA(UsdGeom.Xformable):
+        h.update(np.asarray(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(time)).tobytes())
+    root = prim.GetPath()
+    for p in Usd.PrimRange(prim):
+        h.update(f"\0{p.GetPath().MakeRelativePath(root)}:{p.GetTypeName()}".encode())
+        for attr in sorted(p.GetAttributes(), key=lambda a: a.GetName()):
+            if not attr.HasValue():
+                continue
+            h.update(f"\0{attr.GetName()}=".encode())
+            h.update(_value_bytes(attr.Get(time)))
+        for rel in sorted(p.GetRelationships(), key=lambda r: r.GetName()):
+            h.update(f"\0{rel.GetName()}->{','.join(map(str, rel.GetTargets()))}".encode())
+    return h.hexdigest()
+
+
+def _value_bytes(value: Any) -> bytes:
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return repr(value).encode()
+    try:
+        arr = np.asarray(value)
+        if arr.dtype != object:
+            return str(arr.dtype).encode() + str(arr.shape).encode() + arr.tobytes()
+    except (TypeError, ValueError):
+        pass
+    return repr(value).encode()
+
+
+def node_ingredients(shot, node, frame: float, upstream: dict[str, list[str]], digest_file) -> tuple[dict, dict]:
+    """(ingredients that are hashed, the resolved parameters that compute will see).
+
+    ``upstream`` maps each input to its ``"<key>:<output>"`` strings, in connection order;
+    ``digest_file(path) -> sha256`` digests external files (memoized by the cache).
+    """
+    params: dict[str, Any] = {}
+    hashed: dict[str, Any] = {}
+    for p in node.type.params:
+        value = shot.param_value(node, p, frame)
+        params[p.name] = value
+        if p.type == "asset":
+            hashed[p.name] = {"file": digest_file(Path(value))} if value else None
+        elif p.type == "prim":
+            prim = shot.stage.GetPrimAtPath(value) if value else None
+            hashed[p.name] = {"prim": prim_digest(prim, frame)} if prim else None
+        else:
+            hashed[p.name] = value
+    ingredients = {"type": node.type.name, "version": node.type.version, "params": hashed,
+                   "inputs": upstream, "frame": frame if node.type.frame_varying else None}
+    return ingredients, params

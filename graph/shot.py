@@ -1,0 +1,303 @@
+"""A shot: a USD layer stack loaded into a validated graph of node instances.
+
+The shot layer holds a ``CeltexShot`` prim (resolution, cache folder, ``CeltexOutput``
+children naming terminal outputs and their frame-numbered paths) and the stage's
+startTimeCode/endTimeCode as the frame range; it sublayers the graph, markers, model and
+camera layers. A node is any prim with a ``node:type`` attribute. Its parameters are
+``inputs:*`` attributes (time samples allowed), prim parameters are ``inputs:*``
+relationships, and its wires are UsdShade-style connections to an upstream
+``outputs:*`` attribute. Validation happens here, before any compute, and names the prim
+and attribute at fault.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .declare import NodeType, Param
+from .frames import frame_path
+from .registry import registry
+
+#: Authored USD types accepted for a declared parameter type.
+_COMPATIBLE = {"float": {"float", "double", "half"}, "double": {"float", "double", "half"},
+               "float2": {"float2", "double2"}, "float3": {"float3", "double3", "color3f", "vector3f"},
+               "color3f": {"color3f", "float3"}}
+
+
+class ShotError(Exception):
+    """An invalid shot (exit code 2); the message lists every problem found."""
+
+
+@dataclass(frozen=True)
+class Wire:
+    """One connection into an input: the upstream node's prim path and output name."""
+
+    node: str
+    output: str
+
+
+@dataclass
+class Node:
+    """A node prim of the shot, with its declared type and its resolved wires."""
+
+    path: str
+    type: type[NodeType]
+    prim: Any
+    wires: dict[str, list[Wire]] = field(default_factory=dict)
+
+    def upstream(self) -> list[str]:
+        return [w.node for wires in self.wires.values() for w in wires]
+
+
+@dataclass(frozen=True)
+class ShotOutput:
+    """A terminal output: ``node.outputs:output`` is also written to ``path`` (with ####)."""
+
+    name: str
+    node: str
+    output: str
+    path: str
+
+
+@dataclass
+class Shot:
+    path: Path
+    stage: Any
+    frames: list[int]
+    resolution: tuple[int, int]
+    cache_dir: Path
+    nodes: dict[str, Node]          # topological order: upstream first
+    outputs: list[ShotOutput]
+
+    # -- parameters at a frame -------------------------------------------------------------
+
+    def param_value(self, node: Node, param: Param, frame: float) -> Any:
+        """The parameter's value at ``frame`` as plain Python (assets as absolute paths,
+        frame numbers substituted; prims as their path string; unset means the default)."""
+        from pxr import Usd
+
+        if param.type == "prim":
+            rel = node.prim.GetRelationship(f"inputs:{param.name}")
+            targets = rel.GetTargets() if rel else []
+            return str(targets[0]) if targets else param.default
+        attr = node.prim.GetAttribute(f"inputs:{param.name}")
+        if not attr or not attr.HasAuthoredValue():
+            value = param.default
+            layer_dir = self.path.parent
+        else:
+            time = Usd.TimeCode(frame)
+            value = to_python(attr.Get(time))
+            layer_dir = authoring_layer_dir(attr, time)
+        if param.type == "asset" and value:
+            value = os.path.normpath(os.path.join(layer_dir, frame_path(str(value), frame)))
+        return value
+
+    def time_varying_params(self, node: Node) -> list[str]:
+        return [p.name for p in node.type.params if p.type != "prim"
+                and (a := node.prim.GetAttribute(f"inputs:{p.name}")) and a.GetNumTimeSamples() > 1]
+
+    def output_path(self, out: ShotOutput, frame: float, out_dir: Path | None = None) -> Path:
+        path = frame_path(out.path, frame)
+        if out_dir is not None:
+            path = os.path.join(out_dir, os.path.relpath(path, self.path.parent))
+        return Path(path)
+
+
+def to_python(value: Any) -> Any:
+    """USD values as plain JSON-able Python: Gf vectors as lists, Vt arrays as lists."""
+    from pxr import Sdf
+
+    if isinstance(value, Sdf.AssetPath):
+        return value.path
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return value
+    if hasattr(value, "__len__") and not isinstance(value, str):
+        return [to_python(v) for v in value]
+    return str(value)
+
+
+def authoring_layer_dir(attr, time) -> str:
+    """The folder of the strongest layer that holds an opinion for ``attr`` at ``time``, so
+    relative asset paths resolve against the layer that wrote them."""
+    for spec in attr.GetPropertyStack(time):
+        if spec.layer.realPath:
+            return os.path.dirname(spec.layer.realPath)
+    return os.getcwd()
+
+
+def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None) -> Shot:
+    """Open and validate a shot layer. Raises :class:`ShotError` listing every problem."""
+    from pxr import Tf, Usd
+
+    path = Path(path).resolve()
+    if not path.is_file():
+        raise ShotError(f"shot file not found: {path}")
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Tf.ErrorException as exc:
+        raise ShotError(f"cannot open shot {path}: {exc}") from None
+    problems: list[str] = []
+    shot_prims = [p for p in stage.Traverse() if p.GetTypeName() == "CeltexShot"]
+    if len(shot_prims) != 1:
+        raise ShotError(f"{path}: expected exactly one CeltexShot prim, found {len(shot_prims)}")
+    shot_prim = shot_prims[0]
+    if not stage.HasAuthoredTimeCodeRange():
+        problems.append(f"{path}: the shot layer has no startTimeCode/endTimeCode (the frame range)")
+    frames = list(range(int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode()) + 1))
+    res = shot_prim.GetAttribute("resolution").Get()
+    resolution = (int(res[0]), int(res[1]))
+    if min(resolution) < 1:
+        problems.append(f"{shot_prim.GetPath()}.resolution must be positive, got {resolution}")
+    if cache_dir is None:
+        authored = shot_prim.GetAttribute("cacheDir").Get()
+        cache_dir = os.environ.get("CELTEX_CACHE") or (
+            os.path.join(path.parent, authored.path) if authored and authored.path else path.parent / ".celtex" / "cache")
+
+    nodes = {str(p.GetPath()): p for p in stage.Traverse() if p.HasAttribute("node:type")}
+    resolved: dict[str, Node] = {}
+    reg = registry()
+    for prim_path, prim in nodes.items():
+        type_name = prim.GetAttribute("node:type").Get()
+        node_type = reg.get(type_name)
+        if node_type is None:
+            problems.append(f"{prim_path}.node:type: unknown node type {type_name!r} (known: {', '.join(reg.names()) or 'none'})")
+            continue
+        version = prim.GetAttribute("node:typeVersion").Get() if prim.HasAttribute("node:typeVersion") else None
+        if version is not None and version > node_type.version:
+            problems.append(f"{prim_path}.node:typeVersion: the shot needs {type_name} v{version}, this celtex has v{node_type.version}")
+        node = Node(prim_path, node_type, prim)
+        problems += _check_params(node)
+        problems += _resolve_wires(node, nodes, reg)
+        resolved[prim_path] = node
+
+    outputs = []
+    for child in shot_prim.GetChildren():
+        if child.GetTypeName() != "CeltexOutput":
+            continue
+        targets = child.GetRelationship("source").GetTargets() if child.GetRelationship("source") else []
+        out_attr = child.GetAttribute("path")
+        asset = out_attr.Get() if out_attr else None
+        where = f"{child.GetPath()}"
+        if len(targets) != 1 or not targets[0].IsPropertyPath() or not targets[0].name.startswith("outputs:"):
+            problems.append(f"{where}.source must target one node output like </Graph/Composite.outputs:frame>")
+            continue
+        node_path, output = str(targets[0].GetPrimPath()), targets[0].name[len("outputs:"):]
+        node = resolved.get(node_path)
+        if node is None or output not in {o.name for o in node.type.outputs}:
+            problems.append(f"{where}.source: {targets[0]} is not an output of a node")
+            continue
+        if not asset or not asset.path:
+            problems.append(f"{where}.path is empty")
+            continue
+        outputs.append(ShotOutput(child.GetName(), node_path, output,
+                                  os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), asset.path)))
+    if problems:
+        raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
+    order = _topological_order(resolved)
+    return Shot(path, stage, frames, resolution, Path(cache_dir), {p: resolved[p] for p in order}, outputs)
+
+
+def _check_params(node: Node) -> list[str]:
+    problems = []
+    declared = {p.name: p for p in node.type.params}
+    wired = {i.name for i in node.type.inputs}
+    for prop in node.prim.GetAuthoredPropertiesInNamespace("inputs"):
+        name = prop.GetName()[len("inputs:"):]
+        if name not in declared and name not in wired:
+            problems.append(f"{node.path}.{prop.GetName()}: {node.type.name} has no input or parameter {name!r}")
+    for p in node.type.params:
+        where = f"{node.path}.inputs:{p.name}"
+        if p.type == "prim":
+            rel = node.prim.GetRelationship(f"inputs:{p.name}")
+            targets = rel.GetTargets() if rel else []
+            if not targets and p.default is None:
+                problems.append(f"{where}: required prim relationship is missing")
+            for t in targets:
+                if not node.prim.GetStage().GetPrimAtPath(t):
+                    problems.append(f"{where}: target {t} does not exist on the stage")
+            continue
+        attr = node.prim.GetAttribute(f"inputs:{p.name}")
+        if not attr or not attr.HasAuthoredValue():
+            continue
+        authored = str(attr.GetTypeName())
+        if authored != p.type and authored not in _COMPATIBLE.get(p.type, ()):
+            problems.append(f"{where}: wrong parameter type {authored}, expected {p.type}")
+            continue
+        if attr.GetNumTimeSamples() and not p.animatable:
+            problems.append(f"{where}: {p.name} is not animatable but has time samples")
+        samples = attr.GetTimeSamples() or [None]
+        from pxr import Usd
+        for t in samples:
+            value = to_python(attr.Get(Usd.TimeCode(t) if t is not None else Usd.TimeCode.Default()))
+            problems += _check_value(where, p, value, t)
+    return problems
+
+
+def _check_value(where: str, p: Param, value: Any, t) -> list[str]:
+    at = f" at frame {t:g}" if t is not None else ""
+    if p.range and isinstance(value, (int, float)):
+        lo, hi = p.range
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            return [f"{where}{at}: {value!r} is outside the range [{lo}, {hi}]"]
+    if p.choices and value not in p.choices:
+        return [f"{where}{at}: {value!r} is not one of {', '.join(p.choices)}"]
+    return []
+
+
+def _resolve_wires(node: Node, nodes: dict, reg) -> list[str]:
+    problems = []
+    for inp in node.type.inputs:
+        where = f"{node.path}.inputs:{inp.name}"
+        attr = node.prim.GetAttribute(f"inputs:{inp.name}")
+        sources = attr.GetConnections() if attr else []
+        if not sources:
+            if not inp.optional:
+                problems.append(f"{where}: required input is not connected")
+            continue
+        if len(sources) > 1 and not inp.multiple:
+            problems.append(f"{where}: takes one connection, has {len(sources)}")
+        wires = []
+        for src in sources:
+            src_prim, out = str(src.GetPrimPath()), src.name
+            upstream = nodes.get(src_prim)
+            up_type = reg.get(upstream.GetAttribute("node:type").Get()) if upstream else None
+            outs = {o.name: o for o in up_type.outputs} if up_type else {}
+            if not out.startswith("outputs:") or out[len("outputs:"):] not in outs:
+                problems.append(f"{where}: connection to missing output {src}")
+                continue
+            kind = outs[out[len("outputs:"):]].kind
+            if kind != inp.kind:
+                problems.append(f"{where}: takes {inp.kind}, but {src} is {kind}")
+                continue
+            wires.append(Wire(src_prim, out[len("outputs:"):]))
+        node.wires[inp.name] = wires
+    return problems
+
+
+def _topological_order(nodes: dict[str, Node]) -> list[str]:
+    order: list[str] = []
+    state: dict[str, int] = {}  # 1 visiting, 2 done
+
+    def visit(path: str, trail: list[str]) -> None:
+        if state.get(path) == 2:
+            return
+        if state.get(path) == 1:
+            cycle = trail[trail.index(path):] + [path]
+            hops = [f"{a}.inputs:{_input_towards(nodes[a], b)}" for a, b in zip(cycle, cycle[1:])]
+            raise ShotError("invalid shot: cycle in the graph: " + " -> ".join(hops) + f" -> {path}")
+        state[path] = 1
+        for up in nodes[path].upstream():
+            visit(up, trail + [path])
+        state[path] = 2
+        order.append(path)
+
+    for p in sorted(nodes):
+        visit(p, [])
+    return order
+
+
+def _input_towards(node: Node, upstream: str) -> str:
+    return next(name for name, wires in node.wires.items() if any(w.node == upstream for w in wires))

@@ -1,0 +1,80 @@
+"""Toy node types for the engine's tests (the real stages are tested on their own).
+
+Registered through ``CELTEX_NODE_MODULES=toy_nodes`` (with tests/ on PYTHONPATH), the same
+way a studio adds node types without forking celtex.
+"""
+
+import json
+import os
+import time
+from pathlib import Path
+
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.errors import BadInput
+
+
+def _read(paths):
+    return [json.loads(Path(p).read_text()) for p in paths]
+
+
+class ToySource(NodeType):
+    name = "toy_source"
+    version = 1
+    doc = "A number, and optionally the text of a file."
+    params = (
+        Param("value", "float", 1.0, "the number"),
+        Param("file", "asset", "", "a text file read by content"),
+        Param("label", "token", "a", "a label", choices=("a", "b"), animatable=False),
+    )
+    outputs = (Output("data", "json", "the number and the file's text"),)
+
+    def compute(self, ctx):
+        text = ""
+        if ctx.params["file"]:
+            path = Path(ctx.params["file"])
+            if not path.exists():
+                raise BadInput("file not found", file=str(path))
+            text = path.read_text()
+        ctx.output("data").write_text(json.dumps({"value": ctx.params["value"], "text": text}))
+
+
+class ToyScale(NodeType):
+    name = "toy_scale"
+    version = int(os.environ.get("TOY_SCALE_VERSION", "1"))
+    doc = "Multiplies its input by a gain."
+    inputs = (Input("src", "json", "upstream number"),)
+    params = (Param("gain", "float", 2.0, "the factor", range=(0.0, 100.0)),
+              Param("count", "int", 1, "an integer", range=(0, 10)))
+    outputs = (Output("data", "json", "the product"),)
+
+    def compute(self, ctx):
+        (src,) = _read(ctx.inputs["src"])
+        ctx.output("data").write_text(json.dumps({"value": src["value"] * ctx.params["gain"] * ctx.params["count"]}))
+
+
+class ToySum(NodeType):
+    name = "toy_sum"
+    version = 1
+    doc = "Sums its inputs; frame-varying (adds the frame number)."
+    inputs = (Input("items", "json", "numbers to add", multiple=True),)
+    params = (Param("fail_frame", "int", -1, "raise on this frame (to test failures)"),
+              Param("sleep", "float", 0.0, "seconds to sleep half-way through writing (to test kills)"))
+    outputs = (Output("data", "json", "the sum"), Output("frame", "json", "the frame"))
+    frame_varying = True
+
+    def compute(self, ctx):
+        if ctx.frame == ctx.params["fail_frame"]:
+            raise ValueError(f"toy failure on frame {ctx.frame:g}")
+        total = sum(item["value"] for item in _read(ctx.inputs["items"])) + ctx.frame
+        text = json.dumps({"value": total, "pad": "x" * 100000})
+        with open(ctx.output("data"), "w") as f:
+            f.write(text[: len(text) // 2])
+            f.flush()
+            time.sleep(ctx.params["sleep"])
+            f.write(text[len(text) // 2:])
+        ctx.output("frame").write_text(json.dumps({"frame": ctx.frame}))
+
+
+def register(registry):
+    for t in (ToySource, ToyScale, ToySum):
+        registry.register(t)

@@ -1,0 +1,75 @@
+"""Writes a small shot as a USD layer stack for the engine's tests.
+
+shot.usda (CeltexShot, frame range, output) sublayers graph.usda, whose graph is::
+
+    Source --data--> Scale --data--> Sum --data--> output render/toy.####.json
+    Source2 -------------------------^
+"""
+
+from pathlib import Path
+
+SHOT = """#usda 1.0
+(
+    startTimeCode = 1
+    endTimeCode = {end}
+    subLayers = [@./graph.usda@]
+)
+
+def CeltexShot "Shot"
+{{
+    uniform int2 resolution = (64, 48)
+    def CeltexOutput "Result"
+    {{
+        uniform asset path = @render/toy.####.json@
+        rel source = </Graph/Sum.outputs:data>
+    }}
+}}
+"""
+
+GRAPH = """#usda 1.0
+
+def Scope "Graph"
+{{
+    def "Source"
+    {{
+        uniform token node:type = "toy_source"
+        float inputs:value = 3
+        asset inputs:file = @data/in.txt@
+        token outputs:data
+    }}
+    def "Source2"
+    {{
+        uniform token node:type = "toy_source"
+        float inputs:value.timeSamples = {{ {samples} }}
+        token outputs:data
+    }}
+    def "Scale"
+    {{
+        uniform token node:type = "toy_scale"
+        token inputs:src.connect = </Graph/Source.outputs:data>
+        float inputs:gain = 2
+        token outputs:data
+    }}
+    def "Sum"
+    {{
+        uniform token node:type = "toy_sum"
+        token inputs:items.connect = [</Graph/Scale.outputs:data>, </Graph/Source2.outputs:data>]
+        int inputs:fail_frame = {fail_frame}
+        float inputs:sleep = {sleep}
+        token outputs:data
+        token outputs:frame
+    }}
+}}
+"""
+
+
+def write_toy_shot(folder: Path, *, frames: int = 4, fail_frame: int = -1, sleep: float = 0.0,
+                   samples: dict[int, float] | None = None) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "data").mkdir(exist_ok=True)
+    (folder / "data" / "in.txt").write_text("hello")
+    samples = samples or {f: 10.0 * f for f in range(1, frames + 1)}
+    text = ", ".join(f"{f}: {v}" for f, v in sorted(samples.items()))
+    (folder / "graph.usda").write_text(GRAPH.format(samples=text, fail_frame=fail_frame, sleep=sleep))
+    (folder / "shot.usda").write_text(SHOT.format(end=frames))
+    return folder / "shot.usda"
