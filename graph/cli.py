@@ -14,7 +14,7 @@ from pathlib import Path
 from .cache import Cache
 from .declare import describe
 from .errors import NodeFailure
-from .frames import parse_frames
+from .frames import FrameSpecError, parse_frames
 from .registry import registry
 from .shot import ShotError, load_shot
 
@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     except ShotError as exc:
         print(f"celtex: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except ValueError as exc:  # bad frame lists and other usage errors
+    except FrameSpecError as exc:
         print(f"celtex: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except NodeFailure as exc:

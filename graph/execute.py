@@ -46,11 +46,11 @@ class RunReport:
 class Progress:
     """A one-line progress bar on a terminal; a line per tenth of the work otherwise."""
 
-    def __init__(self, total: int, stream=sys.stderr, enabled: bool = True) -> None:
-        self.total, self.stream, self.enabled = total, stream, enabled
+    def __init__(self, total: int, stream=None, enabled: bool = True) -> None:
+        self.total, self.stream, self.enabled = total, stream or sys.stderr, enabled
         self.done = 0
         self.counts: Counter = Counter()
-        self.tty = stream.isatty()
+        self.tty = self.stream.isatty()
         self._last_tenth = -1
 
     def update(self, outcome: Outcome) -> None:

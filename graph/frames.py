@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import re
 
+
+class FrameSpecError(ValueError):
+    """A frame list that cannot be parsed (a usage error)."""
+
+
 _RANGE = re.compile(r"^\s*(-?\d+)\s*(?:-\s*(-?\d+)\s*(?:x\s*(\d+))?)?\s*$")
 _HASHES = re.compile(r"#+")
 _PRINTF = re.compile(r"%0?(\d*)d")
@@ -15,12 +20,12 @@ def parse_frames(spec: str) -> list[int]:
     for part in spec.split(","):
         m = _RANGE.match(part)
         if not m:
-            raise ValueError(f"bad frame range {part.strip()!r} in {spec!r} (expected e.g. 1-23,30-40x2)")
+            raise FrameSpecError(f"bad frame range {part.strip()!r} in {spec!r} (expected e.g. 1-23,30-40x2)")
         start = int(m.group(1))
         end = int(m.group(2)) if m.group(2) is not None else start
         step = int(m.group(3) or 1)
         if end < start or step < 1:
-            raise ValueError(f"bad frame range {part.strip()!r}: the end must not precede the start, the step must be ≥ 1")
+            raise FrameSpecError(f"bad frame range {part.strip()!r}: the end must not precede the start, the step must be ≥ 1")
         frames.update(range(start, end + 1, step))
     return sorted(frames)
 

@@ -1,5 +1,7 @@
 """Shared fixtures: the real test material in ../shared/testdata (skipped when absent)."""
 
+import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,3 +16,11 @@ def testdata() -> Path:
     if not TESTDATA.is_dir():
         pytest.skip(f"real test material not found at {TESTDATA} (it lives beside the project, in shared/testdata)")
     return TESTDATA
+
+# The engine's tests use toy node types from tests/toy_nodes.py, registered the way a
+# studio's plugin module would be; subprocesses inherit this environment.
+TESTS_DIR = Path(__file__).resolve().parent
+os.environ["CELTEX_NODE_MODULES"] = "toy_nodes"
+os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(TESTS_DIR), os.environ.get("PYTHONPATH")]))
+if str(TESTS_DIR) not in sys.path:
+    sys.path.insert(0, str(TESTS_DIR))

@@ -5,7 +5,6 @@ way a studio adds node types without forking celtex.
 """
 
 import json
-import os
 import time
 from pathlib import Path
 
@@ -40,7 +39,7 @@ class ToySource(NodeType):
 
 class ToyScale(NodeType):
     name = "toy_scale"
-    version = int(os.environ.get("TOY_SCALE_VERSION", "1"))
+    version = 1
     doc = "Multiplies its input by a gain."
     inputs = (Input("src", "json", "upstream number"),)
     params = (Param("gain", "float", 2.0, "the factor", range=(0.0, 100.0)),

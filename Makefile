@@ -1,0 +1,50 @@
+# celtex: two commands for a fresh machine.
+#   make demo   sets everything up and renders the sample ball shot
+#   make test   sets everything up and runs the tests
+# Both are idempotent: the second time they only check and run.
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.celtex-installed
+# Mesa's EGL and llvmpipe, for headless OpenGL rendering (moderngl) without a GPU
+DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libgl1
+
+.PHONY: setup system-packages demo test bench clean-cache
+
+setup: system-packages $(STAMP)
+
+system-packages:
+	@missing=$$(for p in $(DEBIAN_PACKAGES); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "celtex: installing Debian packages: $$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
+	  elif command -v dpkg-query >/dev/null; then \
+	    echo "celtex: missing Debian packages for headless OpenGL: $$missing"; \
+	    echo "        install them with: sudo apt-get install $$missing"; exit 1; \
+	  else \
+	    echo "celtex: not a Debian system; make sure Mesa's EGL and llvmpipe (or a GPU driver with EGL) are installed"; \
+	  fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "celtex needs Python >= 3.11, found " + sys.version.split()[0])'
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+demo: setup
+	$(VENV)/bin/celtex render sample_shots/ball/shot.usda --workers 2
+	@echo "frames:        sample_shots/ball/render/"
+	@echo "contact sheet: sample_shots/ball/render/contact_sheet.png"
+
+test: setup
+	$(PY) -m pytest
+
+bench: setup
+	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+
+clean-cache:
+	rm -rf sample_shots/*/.celtex sample_shots/*/render

@@ -1,0 +1,48 @@
+"""The USD codeless schema: generated from the declarations, committed, and registered."""
+
+import json
+
+from pxr import Usd
+
+from celtex.graph.schema import builtin_node_types, generate
+from celtex.schemas import SCHEMA_DIR
+
+
+def test_committed_schema_matches_the_declarations():
+    usda, plug = generate(builtin_node_types())
+    assert (SCHEMA_DIR / "generatedSchema.usda").read_text() == usda, "run `celtex schema`"
+    assert (SCHEMA_DIR / "plugInfo.json").read_text() == plug, "run `celtex schema`"
+
+
+def test_prim_definitions_are_found_in_the_schema_registry():
+    registry = Usd.SchemaRegistry()
+    names = ["CeltexShot", "CeltexOutput"] + [t.schema_name() for t in builtin_node_types()]
+    types = json.loads((SCHEMA_DIR / "plugInfo.json").read_text())["Plugins"][0]["Info"]["Types"]
+    assert sorted(v["alias"]["UsdSchemaBase"] for v in types.values()) == sorted(names)
+    for name in names:
+        definition = registry.FindConcretePrimDefinition(name)
+        assert definition is not None, f"{name} is not registered"
+    shot = registry.FindConcretePrimDefinition("CeltexShot")
+    assert "resolution" in shot.GetPropertyNames()
+    stage = Usd.Stage.CreateInMemory()
+    assert tuple(stage.DefinePrim("/Shot", "CeltexShot").GetAttribute("resolution").Get()) == (512, 512)
+
+
+def test_every_builtin_parameter_default_is_in_the_schema():
+    registry = Usd.SchemaRegistry()
+    stage = Usd.Stage.CreateInMemory()
+    for t in builtin_node_types():
+        prim = stage.DefinePrim(f"/{t.schema_name()}", t.schema_name())
+        assert prim.GetAttribute("node:type").Get() == t.name
+        assert registry.FindConcretePrimDefinition(t.schema_name()) is not None
+        for p in t.params:
+            if p.type in ("prim", "asset") or p.default is None:
+                continue
+            value = prim.GetAttribute(f"inputs:{p.name}").Get()
+            expected = p.default
+            if isinstance(expected, (list, tuple)):
+                assert list(value) == list(expected), (t.name, p.name)
+            elif isinstance(expected, float):
+                assert abs(value - expected) <= 1e-6 * max(1.0, abs(expected)), (t.name, p.name)
+            else:
+                assert value == expected, (t.name, p.name)
