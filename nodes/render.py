@@ -1,0 +1,202 @@
+"""The textured render of the warped model (paper §3e, §7): premultiplied RGBA and depth.
+
+After the warp, "the computer warps the 3-D model to match the shape of the line art, and
+then renders the model" (§3, step e); the render is then composited under the line art
+(step f). Semi-transparent parts use "a hand-painted matte embedded in the texture of the
+model" (§7, the fish's fins). celtex renders each mesh z-buffered from the shot camera with
+its texture mipmapped and filtered trilinearly (anisotropically where the driver allows),
+supersamples s x s per pixel and box-filters down, so edges are antialiased while depth
+stays a data pass (DESIGN.md: beauty images are premultiplied RGBA).
+
+Texture convention (USD / UsdPreviewSurface): st (0, 0) is the texture image's bottom-left
+corner, image row 0 is its top row.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from contextlib import ExitStack
+from dataclasses import dataclass
+
+import numpy as np
+
+from celtex.nodes.camera import Camera
+from celtex.nodes.gl import camera_space_points, check_target_size, gl_context, owned, projection_uniform, read_attachment
+from celtex.nodes.mesh import TriMesh
+
+_VERTEX_SHADER = """
+#version 330
+uniform mat4 projection;
+in vec3 in_camera;
+in vec2 in_st;
+out vec2 st;
+out float depth;
+void main() {
+    gl_Position = projection * vec4(in_camera, 1.0);
+    st = in_st;
+    depth = -in_camera.z;
+}
+"""
+
+_FRAGMENT_SHADER = """
+#version 330
+uniform sampler2D premultiplied_texture;
+in vec2 st;
+in float depth;
+layout(location = 0) out vec4 out_rgba;
+layout(location = 1) out float out_depth;
+void main() {
+    out_rgba = texture(premultiplied_texture, st);
+    out_depth = depth;  // > 0 in front of the camera: 0 marks an uncovered sample
+}
+"""
+
+
+@dataclass(frozen=True, eq=False)
+class TexturedMesh:
+    """A mesh with its texture and optional matte, as :func:`render_textured` draws it.
+
+    Attributes
+    ----------
+    mesh : TriMesh
+        The (warped) mesh in world space.
+    texture : (h, w, 3) or (h, w, 4) float32
+        Scene-linear colour, already converted by the caller; straight (not premultiplied)
+        colour, a 4th channel being a straight alpha. Row 0 is the image's top: st (0, 0)
+        samples its bottom-left corner.
+    matte : (h, w) float, optional
+        Opacity in [0, 1] on the texture's pixels (§7's hand-painted matte); multiplies the
+        texture's own alpha.
+    repeat_u, repeat_v : bool
+        Wrap the texture in u / v (as UsdUVTexture ``wrapS``/``wrapT`` = repeat); clamp to
+        the edge otherwise.
+    """
+
+    mesh: TriMesh
+    texture: np.ndarray
+    matte: np.ndarray | None = None
+    repeat_u: bool = True
+    repeat_v: bool = True
+
+    def premultiplied(self) -> np.ndarray:
+        """The texture as premultiplied RGBA float32 (h, w, 4), checked.
+
+        Premultiplying before mipmapping keeps transparent texels' colour from bleeding
+        into the filtered colour at matte edges.
+
+        Raises
+        ------
+        ValueError
+            For a bad shape, non-finite values or opacity outside [0, 1].
+        """
+        texture = np.asarray(self.texture, dtype=np.float32)
+        if texture.ndim != 3 or texture.shape[2] not in (3, 4) or 0 in texture.shape[:2]:
+            raise ValueError(f"texture must be (h, w, 3) or (h, w, 4), got shape {texture.shape}")
+        if not np.all(np.isfinite(texture)):
+            raise ValueError(f"texture holds {np.count_nonzero(~np.isfinite(texture))} non-finite values")
+        alpha = texture[..., 3] if texture.shape[2] == 4 else np.ones(texture.shape[:2], np.float32)
+        if self.matte is not None:
+            matte = np.asarray(self.matte, dtype=np.float32)
+            if matte.shape != texture.shape[:2]:
+                raise ValueError(f"matte must be (h, w) = {texture.shape[:2]} like the texture, got shape {matte.shape}")
+            alpha = alpha * matte
+        if not np.all((alpha >= 0.0) & (alpha <= 1.0)):  # also refuses NaN
+            raise ValueError("texture alpha and matte must lie in [0, 1]")
+        return np.concatenate([texture[..., :3] * alpha[..., None], alpha[..., None]], axis=2)
+
+
+def render_textured(
+    meshes_with_textures: TexturedMesh | Sequence[TexturedMesh],
+    camera: Camera,
+    *,
+    supersample: int = 4,
+    max_anisotropy: float = 16.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Render textured meshes z-buffered from ``camera``, antialiased by supersampling.
+
+    Each image pixel is sampled at the centres of an s x s grid of sub-pixels; a sample
+    takes the nearest surface's premultiplied texture colour (trilinear mipmapping, with up
+    to ``max_anisotropy`` anisotropic filtering), and the pixel is the box-filtered mean of
+    its samples: premultiplied colour and coverage are averaged, so a pixel half covered by
+    an opaque surface has alpha 0.5. Transparent surfaces do not blend with what lies
+    behind them in the same call (the nearest surface wins the z-buffer): render separate
+    transparent layers separately and composite them, as §7 does for the fish's fins.
+
+    Parameters
+    ----------
+    meshes_with_textures : TexturedMesh or sequence of TexturedMesh
+    camera : Camera
+        The shot camera; the result is ``camera.height`` x ``camera.width``.
+    supersample : int
+        s, the number of samples per pixel along each axis (s = 1: one sample at the centre).
+    max_anisotropy : float
+        Upper bound on anisotropic filtering (1 turns it off); capped at the driver's limit.
+
+    Returns
+    -------
+    rgba : (H, W, 4) float32
+        Premultiplied colour and alpha, image space (row 0 at the top), 0 where empty.
+    depth : (H, W) float32
+        Camera depth of the nearest covered sample in each pixel, +inf where none is.
+
+    Raises
+    ------
+    ValueError
+        For a bad texture or matte, ``supersample`` < 1, or an image too large.
+    """
+    layers = [meshes_with_textures] if isinstance(meshes_with_textures, TexturedMesh) else list(meshes_with_textures)
+    if int(supersample) != supersample or supersample < 1:
+        raise ValueError(f"supersample must be an integer >= 1, got {supersample!r}")
+    if max_anisotropy < 1.0:
+        raise ValueError(f"max_anisotropy must be >= 1, got {max_anisotropy}")
+    s = int(supersample)
+    width, height = camera.width, camera.height
+    check_target_size(width * s, height * s)
+    textures = [layer.premultiplied() for layer in layers]
+
+    ctx = gl_context()
+    with ExitStack() as resources:
+        own = functools.partial(owned, resources)
+        colour_target = own(ctx.texture((width * s, height * s), 4, dtype="f4"))
+        depth_value_target = own(ctx.texture((width * s, height * s), 1, dtype="f4"))
+        depth_target = own(ctx.depth_texture((width * s, height * s)))
+        framebuffer = own(ctx.framebuffer([colour_target, depth_value_target], depth_target))
+        framebuffer.use()
+        framebuffer.viewport = (0, 0, width * s, height * s)
+        framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.disable(ctx.CULL_FACE | ctx.BLEND)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
+        program = _program()
+        program["projection"].write(projection_uniform(camera))
+        program["premultiplied_texture"].value = 0
+        anisotropy = float(min(max_anisotropy, ctx.max_anisotropy))
+        for layer, premultiplied in zip(layers, textures):
+            mesh = layer.mesh
+            if not len(mesh.triangles):
+                continue
+            h, w = premultiplied.shape[:2]
+            texture = own(ctx.texture((w, h), 4, np.ascontiguousarray(premultiplied[::-1]).tobytes(), dtype="f4"))
+            texture.build_mipmaps()
+            texture.filter = (ctx.LINEAR_MIPMAP_LINEAR, ctx.LINEAR)
+            texture.anisotropy = anisotropy
+            texture.repeat_x, texture.repeat_y = layer.repeat_u, layer.repeat_v
+            texture.use(location=0)
+            vertices = np.column_stack([camera_space_points(camera, mesh.points), mesh.st]).astype(np.float32)
+            vbo = own(ctx.buffer(vertices.tobytes()))
+            ibo = own(ctx.buffer(mesh.triangles.astype(np.int32).tobytes()))
+            own(ctx.vertex_array(program, [(vbo, "3f 2f", "in_camera", "in_st")], ibo, index_element_size=4)).render()
+        samples_rgba = read_attachment(framebuffer, 0, 4)
+        samples_depth = read_attachment(framebuffer, 1, 1)[..., 0]
+
+    rgba = samples_rgba.reshape(height, s, width, s, 4).mean(axis=(1, 3), dtype=np.float64)
+    samples_depth = np.where(samples_depth > 0.0, samples_depth, np.float32(np.inf))
+    depth = samples_depth.reshape(height, s, width, s).min(axis=(1, 3))
+    return rgba.astype(np.float32), depth.astype(np.float32)
+
+
+@functools.cache
+def _program():
+    """The textured-render shader program, compiled once in the process's (cached) context."""
+    return gl_context().program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
