@@ -1,0 +1,156 @@
+"""Compositing a frame: plate, rendered layers, then the line art on top (paper §3f, §7).
+
+The paper composites "the rendered model with the hand-drawn line art and background
+scenery" (§3, step f), and renders a character in several layers that "share the same
+hand-drawn art" (§7, the fish's body, fins and eyes); semi-transparent parts come from a
+hand-painted matte in the texture. Here every image is premultiplied scene-linear ACEScg RGBA
+(DESIGN.md, "Conventions"), and a frame is, bottom to top:
+
+1. the background plate (opaque where it has no alpha);
+2. the rendered layers, ordered per pixel by depth where they overlap (the nearer wins), or
+   in list order (later over earlier) when they carry no depth;
+3. the ink matte of the drawing (:func:`celtex.nodes.scan.ink_matte`), over everything.
+
+With ``flat_colour`` the layers are painted in flat colour instead of their texture: the
+traditional ink-and-paint frame the paper compares against (Figure 1a beside 1b).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, to_display
+
+__all__ = ["composite_frame", "over", "preview"]
+
+
+def over(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Porter-Duff ``a`` over ``b`` for premultiplied RGBA ``(..., 4)``.
+
+    ``C = Ca + (1 − αa) Cb`` for the colour and the alpha alike.
+    """
+    a, b = np.asarray(a, dtype=np.float32), np.asarray(b, dtype=np.float32)
+    if a.shape[-1:] != (4,) or b.shape[-1:] != (4,):
+        raise ValueError(f"over needs premultiplied RGBA (..., 4) images, got shapes {a.shape} and {b.shape}")
+    return a + (1.0 - a[..., 3:4]) * b
+
+
+def _checked_rgba(name: str, pixels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    pixels = np.asarray(pixels, dtype=np.float32)
+    if pixels.shape != shape + (4,):
+        raise ValueError(f"{name} must be premultiplied RGBA of shape {shape + (4,)}, got {pixels.shape}")
+    return pixels
+
+
+def composite_frame(
+    plate: np.ndarray | None,
+    layers: Sequence[tuple[np.ndarray, np.ndarray | None]],
+    ink: np.ndarray,
+    *,
+    flat_colour: Sequence[float] | np.ndarray | None = None,
+) -> np.ndarray:
+    """Composite one frame: plate, then the rendered layers, then the ink over everything.
+
+    Parameters
+    ----------
+    plate
+        The background, ``(H, W, 3)`` (opaque) or premultiplied ``(H, W, 4)``, scene-linear;
+        None for a transparent background.
+    layers
+        ``(rgba, depth)`` pairs: premultiplied ``(H, W, 4)`` renders and their ``(H, W)``
+        camera-space depth (positive in front of the camera), or None. Either every layer has
+        a depth, and where layers overlap the nearer is on top, or none has, and later layers
+        go over earlier ones. Depth is only read where the layer's alpha is above 0.
+    ink
+        The drawing's premultiplied ``(H, W, 4)`` ink matte.
+    flat_colour
+        A scene-linear RGB colour, or one per layer ``(L, 3)``: each layer's RGB becomes the
+        colour times its alpha (flat ink-and-paint, for before/after comparisons).
+
+    Returns
+    -------
+    numpy.ndarray
+        float32 ``(H, W, 4)`` premultiplied scene-linear ACEScg RGBA.
+    """
+    ink = np.asarray(ink, dtype=np.float32)
+    if ink.ndim != 3:
+        raise ValueError(f"ink must be premultiplied RGBA (H, W, 4), got shape {ink.shape}")
+    shape = ink.shape[:2]
+    ink = _checked_rgba("ink", ink, shape)
+    frame = _plate_rgba(plate, shape)
+    if layers:
+        frame = over(_layer_stack(layers, shape, flat_colour), frame)
+    elif flat_colour is not None:
+        raise ValueError("flat_colour was given but there are no layers to paint")
+    return over(ink, frame)
+
+
+def _plate_rgba(plate: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
+    if plate is None:
+        return np.zeros(shape + (4,), np.float32)
+    plate = np.asarray(plate, dtype=np.float32)
+    if plate.shape == shape + (3,):
+        return np.concatenate([plate, np.ones(shape + (1,), np.float32)], axis=2)
+    return _checked_rgba("the plate", plate, shape)
+
+
+def _layer_stack(
+    layers: Sequence[tuple[np.ndarray, np.ndarray | None]], shape: tuple[int, int], flat_colour,
+) -> np.ndarray:
+    """All layers flattened into one premultiplied RGBA image, nearest (or last) on top."""
+    count = len(layers)
+    rgba = np.stack([_checked_rgba(f"layer {i}", layer, shape) for i, (layer, _) in enumerate(layers)])
+    if flat_colour is not None:
+        colours = np.asarray(flat_colour, dtype=np.float32)
+        colours = np.broadcast_to(colours, (count, 3)) if colours.shape == (3,) else colours
+        if colours.shape != (count, 3):
+            raise ValueError(f"flat_colour must be one RGB colour or one per layer ({count}, 3), got {np.shape(flat_colour)}")
+        rgba = np.concatenate([colours[:, None, None, :] * rgba[..., 3:4], rgba[..., 3:4]], axis=-1)
+
+    has_depth = [depth is not None for _, depth in layers]
+    if all(has_depth):
+        key = np.stack([_checked_depth(i, depth, rgba[i, ..., 3], shape) for i, (_, depth) in enumerate(layers)])
+    elif not any(has_depth):
+        key = np.broadcast_to(-np.arange(count, dtype=np.float32)[:, None, None], (count,) + shape)
+    else:
+        raise ValueError(
+            f"layers {[i for i, d in enumerate(has_depth) if not d]} have no depth but others do: "
+            "either every layer has a depth or none has"
+        )
+    # Nearest first, ties to the later layer (stable sort over the reversed list), then
+    # composite front to back: acc += (1 - acc_alpha) * layer, i.e. acc over layer.
+    order = count - 1 - np.argsort(key[::-1], axis=0, kind="stable")
+    sorted_rgba = np.take_along_axis(rgba, order[..., None], axis=0)
+    result = sorted_rgba[0]
+    for layer in sorted_rgba[1:]:  # a loop over layers, each step whole-image
+        result = over(result, layer)
+    return result
+
+
+def _checked_depth(index: int, depth: np.ndarray, alpha: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    depth = np.asarray(depth, dtype=np.float32)
+    if depth.shape != shape:
+        raise ValueError(f"layer {index}'s depth must be {shape}, got {depth.shape}")
+    covered = alpha > 0
+    if np.isnan(depth[covered]).any():
+        raise ValueError(f"layer {index}'s depth is NaN where the layer is visible")
+    return np.where(covered, depth, np.inf)
+
+
+def preview(frame: np.ndarray, *, display: str = DEFAULT_DISPLAY, view: str = DEFAULT_VIEW) -> np.ndarray:
+    """Display code values of a premultiplied scene-linear frame, with straight alpha.
+
+    The colour is un-premultiplied before the display transform (a non-linear encoding of
+    premultiplied values would darken soft edges), so the result is what
+    :func:`celtex.nodes.imageio.write_png8` stores: ``(H, W, 4)`` in [0, 1] for the default
+    ``"sRGB - Display"`` / ``"Un-tone-mapped"`` view, painted colours as painted.
+    """
+    frame = np.asarray(frame, dtype=np.float32)
+    if frame.ndim != 3 or frame.shape[2] != 4:
+        raise ValueError(f"a frame is premultiplied RGBA (H, W, 4), got shape {frame.shape}")
+    alpha = frame[..., 3:4]
+    straight = np.divide(frame[..., :3], alpha, out=np.zeros_like(frame[..., :3]), where=alpha > 0)
+    encoded = to_display(np.concatenate([straight, alpha], axis=2), display=display, view=view)
+    return np.clip(encoded, 0.0, 1.0)
