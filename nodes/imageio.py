@@ -263,7 +263,10 @@ def write_exr(
         spec.alpha_channel = channels.index("A")
     spec.attribute("compression", compression)
     for name, value in (attributes or {}).items():
-        spec.attribute(name, value)
+        try:
+            spec.attribute(name, value)
+        except (TypeError, ValueError) as exc:
+            raise ImageWriteError(path, f"header attribute {name!r} = {value!r} cannot be stored: {exc}") from None
     _write(path, spec, pixels.astype(np.float32, copy=False))
 
 

@@ -157,6 +157,7 @@ def trace_stroke(
     max_gap_fraction: float = 0.25,
     blur_sigma: float = 1.0,
     centre_weight: float = 1.0,
+    cost: np.ndarray | None = None,
 ) -> TraceResult:
     """Snap a rough stroke onto the ink and trace it as a pixel chain (§4.4).
 
@@ -180,6 +181,10 @@ def trace_stroke(
         the line); beyond it the segment is kept as drawn.
     blur_sigma, centre_weight
         Passed to :func:`scissors_cost`.
+    cost
+        A cost image already made by :func:`scissors_cost` from this ``coverage``, to share
+        between the strokes of one drawing; ``blur_sigma`` and ``centre_weight`` are then
+        unused.
 
     Returns
     -------
@@ -202,7 +207,10 @@ def trace_stroke(
         )
     if not 0 < snap_radius <= band_radius:
         raise ValueError(f"need 0 < snap_radius <= band_radius, got {snap_radius} and {band_radius}")
-    cost = scissors_cost(coverage, blur_sigma=blur_sigma, centre_weight=centre_weight)
+    if cost is None:
+        cost = scissors_cost(coverage, blur_sigma=blur_sigma, centre_weight=centre_weight)
+    elif np.shape(cost) != coverage.shape:
+        raise ValueError(f"cost must have the coverage's shape {coverage.shape}, got {np.shape(cost)}")
     ink = coverage >= ink_threshold
     anchors = [_snap(point, cost, ink, snap_radius) for point in stroke]
 

@@ -141,5 +141,7 @@ def test_bad_writes_say_what_is_wrong(tmp_path: Path) -> None:
         write_exr(tmp_path / "a.exr", np.zeros((4, 4, 1)), ["Y"], pixel_type="double")
     with pytest.raises(ImageWriteError, match="1 to 4"):
         write_png8(tmp_path / "a.png", np.zeros((4, 4, 5)))
+    with pytest.raises(ImageWriteError, match="header attribute 'bad'"):
+        write_exr(tmp_path / "a.exr", np.zeros((4, 4, 1)), ["Y"], attributes={"bad": object()})
     with pytest.raises(ImageWriteError, match="nowhere"):
         write_exr(tmp_path / "nowhere" / "a.exr", np.zeros((4, 4, 1)), ["Y"])

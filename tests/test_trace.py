@@ -60,7 +60,7 @@ def test_stroke_off_a_curved_line_snaps_onto_it() -> None:
     _assert_chain_is_well_formed(result, stroke)
     assert result.fully_snapped
     distance = np.abs(np.linalg.norm(result.chain - centre, axis=1) - radius)
-    assert distance.mean() < 0.75 and distance.max() < 1.5  # 0.24 / 0.5 measured
+    assert distance.mean() < 0.75 and distance.max() < 1.5  # 0.22 / 0.52 measured
     swept = np.unwrap(np.arctan2(-(result.chain[:, 1] - centre[1]), result.chain[:, 0] - centre[0]))
     assert np.all(np.diff(swept) >= -1e-9)  # the chain runs along the arc, start to end, no doubling back
 
@@ -71,7 +71,9 @@ def test_thick_line_is_traced_along_its_middle() -> None:
     stroke = np.stack([xs, SLOPE * xs + INTERCEPT], 1) + 5.0 * NORMAL
     result = trace_stroke(coverage, stroke)
     assert result.fully_snapped
-    assert _line_distance(result.chain).mean() < 0.75
+    assert _line_distance(result.chain).mean() < 0.75  # 0.41 measured
+    shared = trace_stroke(coverage, stroke, cost=scissors_cost(coverage))  # one cost per drawing
+    np.testing.assert_array_equal(shared.chain, result.chain)
 
 
 def test_stroke_far_from_ink_is_kept_as_drawn_and_reported() -> None:
