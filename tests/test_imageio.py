@@ -81,6 +81,10 @@ def test_valid_openexr_images(testdata: Path) -> None:
     assert np.isfinite(t01.pixels).all() and t01.pixels.max() > 0
     ramps = read_image(testdata / "exr/valid/GrayRampsHorizontal.exr")
     assert ramps.pixels.shape == (800, 800, 1) and ramps.channels == ("Y",)
+    y = ramps.channel("Y")
+    assert y.shape == (800, 800) and np.ptp(y) > 0.5
+    with pytest.raises(ValueError, match=r"no channel 'R'; the image has \['Y'\]"):
+        ramps.channel("R")
     rings = read_image(testdata / "exr/valid/BrightRingsNanInf.exr")
     assert rings.pixels.shape == (800, 800, 3)
     assert np.isnan(rings.pixels).any() and np.isinf(rings.pixels).any()
