@@ -1,0 +1,264 @@
+"""Least-squares fitting of marker curves with as few control points as an error allows (paper §4.2).
+
+A chain of pixel corners from the silhouette detector (§4.1), or a traced pixel chain on the
+drawing (§4.4), is approximated by a chord-length parameterized uniform cubic B-spline
+(``celtex.nodes.bspline``): endpoint-interpolating when open, periodic when closed. For a
+given number of control points ``K`` the control points minimise the squared distance
+between the data and the curve at the data's parameters (an overdetermined linear system,
+§4.2). The count is searched — grown geometrically until the largest deviation is within
+``max_error`` pixels, then bisected back — so the marker uses as few control points as the
+error threshold allows.
+
+Details that make the fit hold on pixel data:
+
+* The chord-length parameters are measured on the chain smoothed over a few points: the
+  raw staircase of pixel corners is up to sqrt(2) times longer along diagonals than along
+  the axes, which would make the parameterization, and the measured error, uneven.
+* After each solve the parameters are corrected once by a Newton step towards the closest
+  curve point (Hoschek's parameter correction), so the error measured is close to the
+  geometric distance from a data point to the curve.
+* An open fit interpolates the chain's end points exactly (markers link head to tail).
+* A tiny second-difference penalty on the control polygon keeps the system well posed where
+  spans hold no data (e.g. a two-point trace), without visibly biasing a fit.
+* Companions (a model marker's ``st`` and ``P``) are fitted with the same basis matrix on
+  the same parameters, so they are curves on the same parameter as the image curve;
+  periodic parameter directions are unwrapped along the chain first (winding recorded as
+  ``st_wrap``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import uniform_filter1d
+
+from celtex.nodes import bspline
+from celtex.nodes.curves import DRAWING, Chain, MarkerCurve
+
+#: Default largest deviation (pixels) between a pixel chain and its fitted curve. Pixel
+#: corners of a boundary lie up to ~0.7 px from the true curve (the staircase), so a smooth
+#: curve through their middle is ~0.7 px from some of them; 1 px leaves ~0.3 px for the
+#: spline's own approximation error, which is about what the warp can tell apart.
+DEFAULT_MAX_ERROR = 1.0
+
+_SMOOTHING_WINDOW = 5
+_REGULARIZATION = 1e-6
+
+
+class FitError(ValueError):
+    """The data cannot be fitted: too few distinct points, non-finite values, zero length."""
+
+
+@dataclass(frozen=True)
+class SplineFit:
+    """The result of :func:`fit_points`.
+
+    Attributes
+    ----------
+    ctrl : (K, 2) control points of the image curve.
+    companions : the (K, D) control values of each companion, in the order given.
+    t : (N,) the data points' (corrected) parameters.
+    max_error, rms_error : deviation (pixels) of the data from the curve at ``t``.
+    closed : whether the spline is periodic.
+    """
+
+    ctrl: np.ndarray
+    companions: tuple[np.ndarray, ...]
+    t: np.ndarray
+    max_error: float
+    rms_error: float
+    closed: bool
+
+
+def _prepare(points, closed: bool) -> np.ndarray:
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise FitError(f"a curve to fit must be an (N, 2) array of pixel positions, got shape {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise FitError("the curve to fit contains NaN or infinite positions")
+    if len(np.unique(pts, axis=0)) < 2:
+        raise FitError(f"a curve needs at least 2 distinct points, got {len(np.unique(pts, axis=0))}")
+    if closed and len(pts) < 3:
+        raise FitError("a closed curve needs at least 3 points")
+    return pts
+
+
+def _initial_parameters(pts: np.ndarray, closed: bool) -> np.ndarray:
+    if len(pts) > _SMOOTHING_WINDOW:
+        smooth = uniform_filter1d(pts, _SMOOTHING_WINDOW, axis=0, mode="wrap" if closed else "nearest")
+    else:
+        smooth = pts
+    try:
+        return bspline.chord_length_parameters(smooth, closed=closed)
+    except ValueError:  # smoothing collapsed a tiny loop: fall back to the raw points
+        return bspline.chord_length_parameters(pts, closed=closed)
+
+
+def _second_differences(n_ctrl: int, closed: bool) -> np.ndarray:
+    eye = np.eye(n_ctrl)
+    if closed:
+        return np.roll(eye, -1, axis=1) - 2 * eye + np.roll(eye, 1, axis=1)
+    return eye[2:] - 2 * eye[1:-1] + eye[:-2]
+
+
+def _solve(design, targets: np.ndarray, fixed: dict[int, np.ndarray], closed: bool) -> np.ndarray:
+    """Control values (K, D) minimising |B c - targets|^2 + small * |D2 c|^2, with ``fixed`` rows held."""
+    n_rows, n_ctrl = design.shape
+    d2 = _second_differences(n_ctrl, closed)
+    gram = (design.T @ design).toarray() + _REGULARIZATION * max(n_rows / n_ctrl, 1.0) * (d2.T @ d2)
+    rhs = np.asarray(design.T @ targets)
+    ctrl = np.zeros((n_ctrl, targets.shape[1]))
+    free = np.ones(n_ctrl, dtype=bool)
+    for index, value in fixed.items():
+        ctrl[index] = value
+        free[index] = False
+    rhs_free = rhs[free] - gram[np.ix_(free, ~free)] @ ctrl[~free]
+    ctrl[free] = np.linalg.solve(gram[np.ix_(free, free)], rhs_free)
+    return ctrl
+
+
+def _fit_count(pts: np.ndarray, t0: np.ndarray, n_ctrl: int, closed: bool):
+    t = t0
+    fixed = {} if closed else {0: pts[0], n_ctrl - 1: pts[-1]}
+    for correct in (True, False):
+        design = bspline.design_matrix(t, n_ctrl, closed=closed)
+        ctrl = _solve(design, pts, fixed, closed)
+        if not correct:
+            break
+        residual = pts - design @ ctrl
+        deriv = bspline.evaluate(ctrl, t, closed=closed, derivative=1)
+        speed2 = np.maximum(np.einsum("ij,ij->i", deriv, deriv), 1e-12)
+        t = t + np.einsum("ij,ij->i", residual, deriv) / speed2
+        if closed:
+            t = np.mod(t, 1.0)
+        else:
+            t = np.clip(t, 0.0, 1.0)
+            t[0], t[-1] = 0.0, 1.0
+    residual = np.linalg.norm(pts - design @ ctrl, axis=1)
+    return ctrl, t, design, float(residual.max()), float(np.sqrt(np.mean(residual**2)))
+
+
+def fit_points(
+    points,
+    *,
+    closed: bool = False,
+    max_error: float = DEFAULT_MAX_ERROR,
+    companions=(),
+    companion_wraps=None,
+    max_control_points: int | None = None,
+) -> SplineFit:
+    """Fit a uniform cubic B-spline to an (N, 2) pixel chain with as few control points as possible.
+
+    Parameters
+    ----------
+    points : (N, 2) image-space points in walking order (a closed chain without its first
+        point repeated at the end; a repeated one is dropped).
+    closed : fit a periodic spline.
+    max_error : the largest allowed deviation in pixels of a data point from the curve.
+    companions : (N, D) arrays fitted on the same parameters (e.g. lifted ``st``, ``P``).
+    companion_wraps : for a closed fit, per companion the (D,) growth over one loop (the
+        winding of a lifted periodic parameter), or None for none.
+    max_control_points : the search limit (default: half the number of points, at least
+        the minimum); :class:`FitError` if even that many cannot meet ``max_error``.
+    """
+    if not max_error > 0:
+        raise ValueError(f"max_error must be a positive number of pixels, got {max_error}")
+    pts = _prepare(points, closed)
+    comps = [np.asarray(c, dtype=np.float64) for c in companions]
+    if closed and len(pts) > 3 and np.array_equal(pts[0], pts[-1]):
+        pts, comps = pts[:-1], [c[:-1] for c in comps]
+    for c in comps:
+        if c.ndim != 2 or len(c) != len(pts) or not np.all(np.isfinite(c)):
+            raise FitError(f"a companion must be a finite (N, D) array with N = {len(pts)}, got shape {c.shape}")
+    t0 = _initial_parameters(pts, closed)
+    k_min = bspline.min_control_points(closed=closed)
+    k_max = max(k_min, max_control_points or len(pts) // 2)
+
+    results: dict[int, tuple] = {}
+
+    def attempt(k: int):
+        if k not in results:
+            results[k] = _fit_count(pts, t0, k, closed)
+        return results[k]
+
+    # grow geometrically until the error holds, then bisect between the last miss and the hit
+    low, k = k_min - 1, k_min
+    while attempt(k)[3] > max_error:
+        if k >= k_max:
+            raise FitError(
+                f"cannot fit {len(pts)} points within {max_error} px with up to {k_max} control points "
+                f"(largest deviation {attempt(k)[3]:.3g} px)"
+            )
+        low, k = k, min(k_max, max(k + 1, int(np.ceil(k * 1.5))))
+    high = k
+    while high - low > 1:
+        mid = (low + high) // 2
+        if attempt(mid)[3] <= max_error:
+            high = mid
+        else:
+            low = mid
+    ctrl, t, design, err_max, err_rms = attempt(high)
+
+    wraps = companion_wraps if companion_wraps is not None else [None] * len(comps)
+    fitted = []
+    for values, wrap in zip(comps, wraps):
+        targets = values
+        if closed and wrap is not None:
+            targets = values - np.outer(bspline.wrap_columns(t, high), np.asarray(wrap, dtype=np.float64))
+        fixed = {} if closed else {0: values[0], high - 1: values[-1]}
+        fitted.append(_solve(design, targets, fixed, closed))
+    return SplineFit(ctrl=ctrl, companions=tuple(fitted), t=t, max_error=err_max, rms_error=err_rms, closed=closed)
+
+
+def unwrap_periodic(st: np.ndarray, periodic: tuple[bool, bool], *, closed: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Unwrap the periodic directions of an (N, 2) ``st`` chain; return (lifted st, winding (2,)).
+
+    Each step along the chain is taken modulo 1 into [-0.5, 0.5) on a periodic direction, so
+    a chain crossing the seam u = 0 ≡ 1 stays continuous. For a closed chain the winding is
+    the whole number of times it goes round (steps summed over the loop, closing step included).
+    """
+    st = np.asarray(st, dtype=np.float64)
+    lifted = st.copy()
+    winding = np.zeros(2)
+    for axis in (0, 1):
+        if not periodic[axis]:
+            continue
+        steps = np.diff(st[:, axis])
+        steps = steps - np.round(steps)
+        lifted[:, axis] = st[0, axis] + np.concatenate([[0.0], np.cumsum(steps)])
+        if closed:
+            close = st[0, axis] - st[-1, axis]
+            winding[axis] = np.round(steps.sum() + close - np.round(close))
+    return lifted, winding
+
+
+def fit_chain(
+    chain: Chain,
+    *,
+    max_error: float = DEFAULT_MAX_ERROR,
+    periodic: tuple[bool, bool] = (False, False),
+) -> MarkerCurve:
+    """Fit a silhouette/border chain (§4.1) as a model marker, with its ``st`` and ``P`` companions.
+
+    ``periodic`` says which of the model's parameter directions (u, v) are periodic; those
+    are unwrapped along the chain so that a marker crossing the seam stays continuous.
+    """
+    lifted, winding = unwrap_periodic(chain.st, periodic, closed=chain.closed)
+    fit = fit_points(
+        chain.xy, closed=chain.closed, max_error=max_error,
+        companions=(lifted, chain.P), companion_wraps=(winding, None),
+    )
+    st_ctrl, p_ctrl = fit.companions
+    return MarkerCurve(
+        label=chain.label, closed=chain.closed, xy=fit.ctrl, st=st_ctrl, P=p_ctrl,
+        texture_id=chain.texture_id, st_wrap=winding if chain.closed else np.zeros(2),
+    )
+
+
+def fit_trace(
+    points, *, closed: bool = False, max_error: float = DEFAULT_MAX_ERROR, label: str = DRAWING
+) -> MarkerCurve:
+    """Fit a traced pixel chain (N, 2) on the drawing (§4.4) as a drawing marker (no st/P)."""
+    fit = fit_points(points, closed=closed, max_error=max_error)
+    return MarkerCurve(label=label, closed=closed, xy=fit.ctrl)

@@ -1,0 +1,337 @@
+"""Visible silhouette and border detection on a uv-image (paper §4.1, CLASSIFY).
+
+The uv-image is the model rendered without lighting or antialiasing with colour
+``(u, v, id)`` per pixel (``celtex.nodes.uv_render`` makes it; this module does not care how).
+Every boundary between two 4-neighbouring pixels is classified at once, vectorized:
+
+1. the *closer* pixel ``p1``: the covered one if only one is covered, else the one of
+   smaller depth ``Z`` (§4.1, steps 2–3);
+2. a *discontinuity* when the colours differ: a different id, or ``u`` or ``v`` differing by
+   more than ``tolerance`` (modulo 1 on a periodic direction, so the seam of a periodic
+   parameter is no edge);
+3. a directed edge between the two pixel corners the pixels share, with ``p1`` on its left
+   and ``p2`` on its right (step 5). *Left* is as seen on screen: walking along the edge, p1
+   is on the walker's left hand. In image coordinates (x right, y down) an edge of direction
+   ``d = (dx, dy)`` has its left side towards ``(dy, -dx)``; so a covered region is walked
+   counter-clockwise on screen, which is a *negative* shoelace area in image coordinates;
+4. its type: a border at u = 0, u = 1, v = 0 or v = 1, or a silhouette. Each border kind
+   gets a confidence (below), the silhouette ``1 - max(border confidences)``, and the highest
+   wins. A periodic direction has no borders.
+
+Border confidence (the paper's "u at p1 very near 0 and u at p2 large"): the parameter
+``d1`` of p1 measured from the extremum is compared with ``g``, the parameter step per pixel
+across the boundary (from p1 and its neighbour on the far side from p2). A pixel centre
+lies half a pixel inside a border, so at a border ``d1 ≈ g / 2``:
+``near = clip(2 - d1 / (g + tolerance / 2), 0, 1)``. The farther pixel must be background,
+another model, or at least ``tolerance`` further from the extremum:
+``far = 1`` or ``clip((d2 - d1) / tolerance, 0, 1)``. Confidence = ``near * far``.
+
+Chains are then the connected components of edges of one type and one id, linked head to
+tail at pixel corners where the closer pixels' colours agree within ``link_tolerance``, and
+walked in order by depth-first search (scipy.sparse.csgraph). Where more than two edges of
+one type and id meet at a corner (a pinch, or a junction of several runs) the chains are
+split there: no edge is linked through that corner. All of it is linear in the pixels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
+
+from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, SILHOUETTE, Chain
+
+#: Default colour tolerance in parameter units. Within one smooth visible surface two
+#: neighbouring pixels differ by the parameter gradient, e.g. ~0.001 per pixel across a
+#: sphere of radius 150 px, growing to ~0.04 in the last pixel before its limb, where the
+#: surface turns away; at a fold silhouette or a border lying over the same model the two
+#: sides come from places far apart on the model. 0.05 (5 % of the texture) separates the two.
+DEFAULT_TOLERANCE = 0.05
+#: Default linking tolerance: consecutive closer pixels along one chain sit up to a pixel
+#: apart across the steep direction of a limb, so they may differ by more than ``tolerance``.
+DEFAULT_LINK_TOLERANCE = 0.25
+#: A colour jump inside one model is a feature only where the 3-D gap between the two
+#: surface points exceeds this many times the 3-D step to the next pixel (see ``_boundaries``).
+DEFAULT_GAP_RATIO = 3.0
+
+_SILHOUETTE_CODE = MODEL_LABELS.index(SILHOUETTE)
+_N_TYPES = len(MODEL_LABELS)
+
+
+class UvImageError(ValueError):
+    """The uv-image is malformed: missing passes, mismatched shapes, bad ids."""
+
+
+def _check_uv_image(uv_image: dict) -> tuple[int, int]:
+    missing = [k for k in ("u", "v", "id", "Z", "P") if k not in uv_image]
+    if missing:
+        raise UvImageError(f"uv-image lacks the pass(es) {missing}; it needs u, v, id, Z and P")
+    u = np.asarray(uv_image["u"])
+    if u.ndim != 2:
+        raise UvImageError(f"pass 'u' must be a 2-D (rows, cols) array, got shape {u.shape}")
+    shape = u.shape
+    for key in ("v", "id", "Z"):
+        if np.asarray(uv_image[key]).shape != shape:
+            raise UvImageError(f"pass {key!r} has shape {np.asarray(uv_image[key]).shape}, 'u' has {shape}")
+    if np.asarray(uv_image["P"]).shape != (*shape, 3):
+        raise UvImageError(f"pass 'P' must have shape {(*shape, 3)}, got {np.asarray(uv_image['P']).shape}")
+    ids = np.asarray(uv_image["id"])
+    if not np.all(np.isfinite(ids)) or np.any(ids < 0) or np.any(ids != np.round(ids)):
+        raise UvImageError("pass 'id' must hold whole numbers >= 0 (0 = background)")
+    return shape
+
+
+def _param_distance(a: np.ndarray, b: np.ndarray, periodic: bool) -> np.ndarray:
+    d = np.abs(a - b)
+    if periodic:
+        d = np.mod(d, 1.0)
+        d = np.minimum(d, 1.0 - d)
+    return d
+
+
+def _beyond(pixel: np.ndarray, other: np.ndarray, H: int, W: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pixel on the far side of ``pixel`` from its neighbour ``other`` (flat indices), and whether it exists."""
+    r, c = np.divmod(pixel, W)
+    ro, co = np.divmod(other, W)
+    rb, cb = 2 * r - ro, 2 * c - co
+    inside = (rb >= 0) & (rb < H) & (cb >= 0) & (cb < W)
+    return np.where(inside, rb * W + cb, pixel), inside
+
+
+def _boundaries(cov, ids, u, v, P, tolerance, periodic, gap_ratio):
+    """Flat pixel indices (a, b) of every discontinuous 4-neighbour boundary, and its axis (0: a|b, 1: a/b).
+
+    A colour jump between two pixels of one model counts only where their surface points are
+    also apart in 3-D: more than ``gap_ratio`` times the smaller 3-D step to the next pixel
+    on either side. Where the points are neighbours on the surface, the jump is a
+    singularity or seam of the parameterization (the pole of a sphere, where every u meets;
+    a texture seam), not a silhouette or border.
+    """
+    H, W = cov.shape
+    idx = np.arange(H * W).reshape(H, W)
+    a_parts, b_parts, ax_parts, same_parts = [], [], [], []
+    for axis, (sa, sb) in enumerate((
+        ((slice(None), slice(None, -1)), (slice(None), slice(1, None))),  # left | right
+        ((slice(None, -1), slice(None)), (slice(1, None), slice(None))),  # top / bottom
+    )):
+        ca, cb = cov[sa], cov[sb]
+        same = ca & cb & (ids[sa] == ids[sb])
+        jump = (_param_distance(u[sa], u[sb], periodic[0]) > tolerance) | (
+            _param_distance(v[sa], v[sb], periodic[1]) > tolerance)
+        disc = (ca != cb) | (ca & cb & ~same) | (same & jump)
+        a_parts.append(idx[sa][disc])
+        b_parts.append(idx[sb][disc])
+        ax_parts.append(np.full(int(disc.sum()), axis, dtype=np.int8))
+        same_parts.append(same[disc])
+    a, b, ax, same = (np.concatenate(parts) for parts in (a_parts, b_parts, ax_parts, same_parts))
+
+    Pf, covf, idf = P.reshape(-1, 3), cov.reshape(-1), ids.reshape(-1)
+    check = np.nonzero(same)[0]
+    pa, pb = a[check], b[check]
+    gap = np.linalg.norm(Pf[pa] - Pf[pb], axis=1)
+    steps = []
+    for near, other in ((pa, pb), (pb, pa)):
+        beyond, ok = _beyond(near, other, H, W)
+        ok &= covf[beyond] & (idf[beyond] == idf[near])
+        steps.append(np.where(ok, np.linalg.norm(Pf[near] - Pf[beyond], axis=1), np.inf))
+    step = np.minimum(*steps)
+    keep = np.ones(len(a), dtype=bool)
+    keep[check] = ~(gap <= gap_ratio * step)
+    return a[keep], b[keep], ax[keep]
+
+
+def _border_confidence(p1, p2, inner, same_inner, uf, vf, covered2_same, tolerance, periodic):
+    """Confidence (E, 4) of each border kind u0, u1, v0, v1 for edges with closer pixel p1."""
+    conf = np.zeros((len(p1), 4))
+    for axis, values in enumerate((uf, vf)):
+        if periodic[axis]:
+            continue
+        x1 = values[p1]
+        step = np.where(same_inner, np.abs(values[p1] - values[inner]), 0.0)
+        x2 = values[p2]
+        for side, extremum in enumerate((0.0, 1.0)):
+            d1 = np.abs(x1 - extremum)
+            near = np.clip(2.0 - d1 / (step + tolerance / 2.0), 0.0, 1.0)
+            far = np.where(covered2_same, np.clip((np.abs(x2 - extremum) - d1) / tolerance, 0.0, 1.0), 1.0)
+            conf[:, 2 * axis + side] = near * far
+    return conf
+
+
+def classify(
+    uv_image: dict,
+    *,
+    periodic: tuple[bool, bool] = (False, False),
+    tolerance: float = DEFAULT_TOLERANCE,
+    gap_ratio: float = DEFAULT_GAP_RATIO,
+) -> dict[str, np.ndarray]:
+    """CLASSIFY (§4.1): the directed, typed edges of the discontinuity graph of a uv-image.
+
+    Returns arrays, one entry per edge: ``tail``, ``head`` (flat corner indices
+    ``y * (W + 1) + x``), ``p1``, ``p2`` (flat pixel indices ``row * W + col`` of the closer
+    and farther pixel), ``type`` (index into :data:`celtex.nodes.curves.MODEL_LABELS`) and
+    ``confidence`` (E, 5) in that label order.
+    """
+    if not tolerance > 0:
+        raise ValueError(f"tolerance must be positive, got {tolerance}")
+    H, W = _check_uv_image(uv_image)
+    u = np.asarray(uv_image["u"], dtype=np.float64)
+    v = np.asarray(uv_image["v"], dtype=np.float64)
+    ids = np.asarray(uv_image["id"]).astype(np.int64)
+    Z = np.asarray(uv_image["Z"], dtype=np.float64)
+    P = np.asarray(uv_image["P"], dtype=np.float64)
+    cov = ids > 0
+    if np.any(cov & ~(np.isfinite(u) & np.isfinite(v) & np.isfinite(Z) & np.all(np.isfinite(P), axis=-1))):
+        raise UvImageError("covered pixels (id > 0) must have finite u, v, Z and P")
+    a, b, axis = _boundaries(cov, ids, u, v, P, tolerance, periodic, gap_ratio)
+
+    covf, Zf, idf, uf, vf = cov.reshape(-1), Z.reshape(-1), ids.reshape(-1), u.reshape(-1), v.reshape(-1)
+    a_closer = covf[a] & (~covf[b] | (Zf[a] <= Zf[b]))
+    p1 = np.where(a_closer, a, b)
+    p2 = np.where(a_closer, b, a)
+
+    # corners shared by a and b: a boundary right of pixel (r, c) runs (c+1, r)-(c+1, r+1);
+    # one below it runs (c, r+1)-(c+1, r+1). Direction puts p1 on the left (see module doc).
+    r, c = np.divmod(a, W)
+    W1 = W + 1
+    vert = axis == 0
+    start = np.where(vert, r * W1 + c + 1, (r + 1) * W1 + c)
+    end = np.where(vert, (r + 1) * W1 + c + 1, (r + 1) * W1 + c + 1)
+    # a closer on the left of a vertical boundary walks up; a closer above a horizontal one walks right
+    forward = np.where(vert, ~a_closer, a_closer)
+    tail = np.where(forward, start, end)
+    head = np.where(forward, end, start)
+
+    # the pixel beyond p1, away from p2, for the parameter step across the boundary
+    inner, inside = _beyond(p1, p2, H, W)
+    same_inner = inside & (idf[inner] == idf[p1]) & (
+        _param_distance(uf[inner], uf[p1], periodic[0]) <= tolerance) & (
+        _param_distance(vf[inner], vf[p1], periodic[1]) <= tolerance)
+    covered2_same = covf[p2] & (idf[p2] == idf[p1])
+    border = _border_confidence(p1, p2, inner, same_inner, uf, vf, covered2_same, tolerance, periodic)
+    confidence = np.concatenate([1.0 - border.max(axis=1, initial=0.0)[:, None], border], axis=1)
+    return {
+        "tail": tail, "head": head, "p1": p1, "p2": p2,
+        "type": np.argmax(confidence, axis=1), "confidence": confidence,
+    }
+
+
+def _successors(edges, ids_flat, uf, vf, link_tolerance, periodic) -> np.ndarray:
+    """For each edge the next edge of its chain (or -1): one in, one out of its class at the corner."""
+    n = len(edges["tail"])
+    cls = edges["type"].astype(np.int64) + _N_TYPES * ids_flat[edges["p1"]]
+    n_cls = int(cls.max()) + 1 if n else 1
+    out_key = edges["tail"] * n_cls + cls
+    in_key = edges["head"] * n_cls + cls
+    order = np.argsort(out_key, kind="stable")
+    sorted_out = out_key[order]
+    keys, counts_out = np.unique(sorted_out, return_counts=True)
+    in_keys, counts_in = np.unique(in_key, return_counts=True)
+    pos = np.searchsorted(keys, in_key)
+    pos = np.minimum(pos, len(keys) - 1)
+    has_out = keys[pos] == in_key
+    n_out = np.where(has_out, counts_out[pos], 0)
+    n_in = counts_in[np.searchsorted(in_keys, in_key)]
+    ok = has_out & (n_out == 1) & (n_in == 1)
+    succ = np.full(n, -1, dtype=np.int64)
+    cand = order[np.searchsorted(sorted_out, in_key[ok])]
+    src = np.nonzero(ok)[0]
+    p_src, p_dst = edges["p1"][src], edges["p1"][cand]
+    agree = (_param_distance(uf[p_src], uf[p_dst], periodic[0]) <= link_tolerance) & (
+        _param_distance(vf[p_src], vf[p_dst], periodic[1]) <= link_tolerance)
+    succ[src[agree]] = cand[agree]
+    return succ
+
+
+def _walk(succ: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Order the edges chain by chain; return (edge order, chain label per ordered edge, closed per chain).
+
+    Each edge has at most one successor and one predecessor, so the components are simple
+    paths and cycles. A super-root is linked to the first edge of every path and to the
+    smallest edge of every cycle (whose link into it is cut); one depth-first search from the
+    root then lists every chain contiguously and in walking order.
+    """
+    n = len(succ)
+    has_pred = np.zeros(n, dtype=bool)
+    has_pred[succ[succ >= 0]] = True
+    src = np.nonzero(succ >= 0)[0]
+    graph = sp.csr_array((np.ones(len(src)), (src, succ[src])), shape=(n, n))
+    n_comp, comp = csgraph.connected_components(graph, directed=True, connection="weak")
+    starts_path = np.nonzero(~has_pred)[0]
+    path_comps = np.zeros(n_comp, dtype=bool)
+    path_comps[comp[starts_path]] = True
+    first = np.full(n_comp, n, dtype=np.int64)
+    np.minimum.at(first, comp, np.arange(n))
+    cycle_starts = first[~path_comps]
+    # cut each cycle's link into its start edge
+    cut = np.isin(succ, cycle_starts) & ~path_comps[comp]
+    keep = (succ >= 0) & ~cut
+    starts = np.concatenate([starts_path, cycle_starts])
+    root = n
+    rows = np.concatenate([np.nonzero(keep)[0], np.full(len(starts), root)])
+    cols = np.concatenate([succ[keep], starts])
+    tree = sp.csr_array((np.ones(len(rows)), (rows, cols)), shape=(n + 1, n + 1))
+    order = csgraph.depth_first_order(tree, root, directed=True, return_predecessors=False)[1:]
+    return order, comp[order], ~path_comps
+
+
+def find_chains(
+    uv_image: dict,
+    *,
+    periodic: tuple[bool, bool] = (False, False),
+    tolerance: float = DEFAULT_TOLERANCE,
+    link_tolerance: float = DEFAULT_LINK_TOLERANCE,
+    gap_ratio: float = DEFAULT_GAP_RATIO,
+) -> list[Chain]:
+    """Visible silhouette and border chains of a uv-image (§4.1).
+
+    Parameters
+    ----------
+    uv_image : dict of float32 arrays indexed [row, col]: ``u``, ``v``, ``id`` (0 =
+        background), ``Z`` (camera depth, +inf on background) and ``P`` (H, W, 3, the
+        world point seen at each pixel centre).
+    periodic : whether u and v are periodic: a periodic direction gives no border and no
+        seam edge, and is compared modulo 1.
+    tolerance : colour tolerance for a discontinuity (see :data:`DEFAULT_TOLERANCE`).
+    link_tolerance : colour tolerance for linking consecutive edges into one chain.
+    gap_ratio : see :data:`DEFAULT_GAP_RATIO`.
+
+    Returns
+    -------
+    list of :class:`~celtex.nodes.curves.Chain`, ordered by their first edge (deterministic).
+    A closed chain lists each corner once; an open one ends at its last edge's head corner.
+    Each point carries the ``st``, ``P`` and id of the closer pixel of the edge leaving it
+    (the last point of an open chain: of the edge entering it).
+    """
+    if not link_tolerance > 0:
+        raise ValueError(f"link_tolerance must be positive, got {link_tolerance}")
+    edges = classify(uv_image, periodic=periodic, tolerance=tolerance, gap_ratio=gap_ratio)
+    if len(edges["tail"]) == 0:
+        return []
+    H, W = np.asarray(uv_image["u"]).shape
+    uf = np.asarray(uv_image["u"], dtype=np.float64).reshape(-1)
+    vf = np.asarray(uv_image["v"], dtype=np.float64).reshape(-1)
+    idf = np.asarray(uv_image["id"]).astype(np.int64).reshape(-1)
+    Pf = np.asarray(uv_image["P"], dtype=np.float64).reshape(-1, 3)
+    succ = _successors(edges, idf, uf, vf, link_tolerance, periodic)
+    order, label, closed = _walk(succ)
+
+    # split the ordered edges into one run per chain, chains ordered by their first edge
+    bounds = np.nonzero(np.diff(label))[0] + 1
+    runs = sorted(zip(np.split(order, bounds), np.split(label, bounds)), key=lambda rc: int(rc[0][0]))
+    W1 = W + 1
+    chains = []
+    for run, comps in runs:
+        is_closed = bool(closed[comps[0]])
+        corners = edges["tail"][run]
+        pixels = edges["p1"][run]
+        if not is_closed:
+            corners = np.append(corners, edges["head"][run[-1]])
+            pixels = np.append(pixels, pixels[-1])
+        y, x = np.divmod(corners, W1)
+        chains.append(Chain(
+            label=MODEL_LABELS[int(edges["type"][run[0]])], closed=is_closed,
+            xy=np.stack([x, y], axis=1).astype(np.float64),
+            st=np.stack([uf[pixels], vf[pixels]], axis=1), P=Pf[pixels],
+            texture_id=int(idf[pixels[0]]),
+        ))
+    return chains
