@@ -21,9 +21,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, to_display
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.errors import BadInput
+from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, to_display, to_scene_linear
+from celtex.nodes.imageio import ImageReadError, read_image, write_exr, write_png8
 
-__all__ = ["composite_frame", "over", "preview"]
+__all__ = ["CompositeNode", "composite_frame", "over", "preview"]
 
 
 def over(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -154,3 +157,53 @@ def preview(frame: np.ndarray, *, display: str = DEFAULT_DISPLAY, view: str = DE
     straight = np.divide(frame[..., :3], alpha, out=np.zeros_like(frame[..., :3]), where=alpha > 0)
     encoded = to_display(np.concatenate([straight, alpha], axis=2), display=display, view=view)
     return np.clip(encoded, 0.0, 1.0)
+
+
+def _read_rgba(path, what: str):
+    try:
+        image = read_image(path)
+    except ImageReadError as exc:
+        raise BadInput(f"cannot read the {what}: {exc.message}", file=str(path)) from None
+    return image
+
+
+class CompositeNode(NodeType):
+    """Step (f): plate, rendered layers, ink — the finished frame and its preview."""
+
+    name = "composite"
+    version = 1
+    doc = "Composite the plate, the rendered layers (nearer over farther) and the ink on top (§3f, §7)."
+    inputs = (
+        Input("layers", "exr", "rendered layers (R, G, B, A premultiplied, Z depth)", optional=True, multiple=True),
+        Input("ink", "exr", "the drawing's ink matte from scan"),
+    )
+    params = (
+        Param("plate", "asset", "", "background plate, frame-numbered or not; empty for none"),
+        Param("plate_colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the plate's colour space"),
+        Param("flat", "bool", False, "paint the layers in flat_colour instead of their texture (ink-and-paint look)"),
+        Param("flat_colour", "color3f", (0.8, 0.35, 0.1), "the flat paint colour, scene-linear"),
+        Param("display", "string", DEFAULT_DISPLAY, "OCIO display of the preview"),
+        Param("view", "string", DEFAULT_VIEW, "OCIO view of the preview (Un-tone-mapped gives painted colours back)"),
+    )
+    outputs = (Output("frame", "exr", "the frame, premultiplied ACEScg RGBA (schemas/files/composite.md)"),
+               Output("preview", "png", "8-bit preview through the display and view"))
+
+    def compute(self, ctx) -> None:
+        p = ctx.params
+        (ink_path,) = ctx.inputs["ink"]
+        ink = _read_rgba(ink_path, "ink matte").pixels
+        layers = []
+        for path in ctx.inputs.get("layers", []):
+            image = _read_rgba(path, "rendered layer")
+            rgba = np.stack([image.channel(c) for c in "RGBA"], axis=-1)
+            layers.append((rgba, image.channel("Z") if "Z" in image.channels else None))
+        plate = None
+        if p["plate"]:
+            image = _read_rgba(p["plate"], "plate")
+            if (image.width, image.height) != (ink.shape[1], ink.shape[0]):
+                raise BadInput(f"the plate is {image.width}x{image.height}, the drawing {ink.shape[1]}x{ink.shape[0]}",
+                               file=p["plate"])
+            plate = to_scene_linear(image.pixels[..., :3], p["plate_colourspace"])
+        frame = composite_frame(plate, layers, ink, flat_colour=tuple(p["flat_colour"]) if p["flat"] else None)
+        write_exr(ctx.output("frame"), frame, ("R", "G", "B", "A"))
+        write_png8(ctx.output("preview"), preview(frame, display=p["display"], view=p["view"]))

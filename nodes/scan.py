@@ -13,9 +13,12 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from celtex.graph.declare import NodeType, Output, Param
+from celtex.graph.errors import BadInput
 from celtex.nodes.colour import to_scene_linear
+from celtex.nodes.imageio import ImageReadError, read_image, write_exr
 
-__all__ = ["ACESCG_LUMINANCE", "ink_matte", "lightness"]
+__all__ = ["ACESCG_LUMINANCE", "ScanNode", "ink_matte", "lightness"]
 
 # Luminance (Y) weights of ACEScg (AP1 primaries, D60 white): the middle row of its
 # RGB-to-XYZ matrix, published with ACES (S-2014-004).
@@ -139,3 +142,40 @@ def _remove_specks(coverage: np.ndarray, min_area: float) -> np.ndarray:
     area = ndimage.sum_labels(coverage, labels, index=np.arange(1, count + 1))
     keep = np.concatenate([[False], area >= min_area])
     return np.where(keep[labels], coverage, 0.0).astype(np.float32)
+
+
+class ScanNode(NodeType):
+    """Step (a) of the paper's process: the scanned drawing becomes an ink matte."""
+
+    name = "scan"
+    version = 1
+    doc = "Turn a scanned line-art image into a premultiplied scene-linear ink matte (§3a)."
+    frame_varying = False
+    params = (
+        Param("art", "asset", "", "the scan, frame-numbered (art/####.png); any format OpenImageIO reads"),
+        Param("colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the scan's colour space (an OCIO name or alias)"),
+        Param("black_point", "float", 0.05, "lightness at and below which a pixel is all ink", range=(0.0, 1.0)),
+        Param("white_point", "float", 0.7, "lightness at and above which a pixel is paper", range=(0.0, 1.0)),
+        Param("invert", "bool", False, "light lines on a dark ground"),
+        Param("remove_paper_colour", "bool", False, "measure ink as distance from paper_colour instead of darkness"),
+        Param("paper_colour", "color3f", (1.0, 1.0, 1.0), "the paper's colour (scene-linear) to remove"),
+        Param("min_speck_area", "float", 4.0, "remove ink specks smaller than this many pixels", range=(0.0, None)),
+    )
+    outputs = (Output("ink", "exr", "R, G, B premultiplied ink colour and A ink coverage, ACEScg (schemas/files/scan.md)"),)
+
+    def compute(self, ctx) -> None:
+        p = ctx.params
+        if not p["art"]:
+            raise BadInput("inputs:art names no scan")
+        try:
+            image = read_image(p["art"])
+        except ImageReadError as exc:
+            raise BadInput(exc.message, file=p["art"]) from None
+        if (image.width, image.height) != tuple(ctx.resolution):
+            raise BadInput(f"the scan is {image.width}x{image.height}, the shot is {ctx.resolution[0]}x{ctx.resolution[1]}",
+                           file=p["art"])
+        matte = ink_matte(image.pixels, colourspace=p["colourspace"], black_point=p["black_point"],
+                          white_point=p["white_point"], invert=p["invert"],
+                          paper_colour=tuple(p["paper_colour"]) if p["remove_paper_colour"] else None,
+                          min_speck_area=p["min_speck_area"])
+        write_exr(ctx.output("ink"), matte, ("R", "G", "B", "A"))

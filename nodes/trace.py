@@ -25,7 +25,12 @@ import numpy as np
 from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
-__all__ = ["TraceResult", "scissors_cost", "trace_stroke"]
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.errors import BadInput
+from celtex.nodes.imageio import ImageReadError, read_image
+from celtex.nodes.node_io import new_layer_stage
+
+__all__ = ["TraceNode", "TraceResult", "read_strokes", "read_traces", "scissors_cost", "trace_stroke"]
 
 # The four "forward" neighbours of an 8-connected grid, (drow, dcol); the other four are
 # the same edges seen from the far end (the graph is undirected).
@@ -254,3 +259,90 @@ def _snap(point: np.ndarray, cost: np.ndarray, ink: np.ndarray, radius: float) -
     distance = np.hypot(c + 0.5 - point[0], r + 0.5 - point[1])
     best = np.argmin(cost[r, c] + _SNAP_DISTANCE_COST * distance)
     return int(r[best]), int(c[best])
+
+
+TRACES_ROOT = "/Traces"
+UNSNAPPED_ATTR = "celtex:unsnappedSegments"
+
+
+def read_strokes(stage, strokes_path: str, frame: float) -> dict[str, tuple[np.ndarray, bool]]:
+    """The artist's strokes at a frame: {name: ((M, 2) image-space points, closed)}.
+
+    Strokes are linear ``UsdGeom.BasisCurves`` children of ``strokes_path`` in the markers
+    layer, their ``points`` time-sampled per frame (x, y in pixels; z ignored); ``wrap =
+    "periodic"`` marks a closed stroke. A stroke with no points at the frame is absent there.
+    """
+    from pxr import Usd, UsdGeom
+
+    root = stage.GetPrimAtPath(strokes_path)
+    if not root:
+        raise BadInput(f"strokes prim {strokes_path} does not exist")
+    strokes = {}
+    for prim in root.GetChildren():
+        if not prim.IsA(UsdGeom.BasisCurves):
+            continue
+        curves = UsdGeom.BasisCurves(prim)
+        points = curves.GetPointsAttr().Get(Usd.TimeCode(frame))
+        if points is None or len(points) == 0:
+            continue
+        xy = np.asarray(points, dtype=np.float64)[:, :2]
+        if not np.all(np.isfinite(xy)):
+            raise BadInput(f"stroke {prim.GetPath()} has NaN or infinite points at frame {frame:g}")
+        strokes[prim.GetName()] = (xy, curves.GetWrapAttr().Get() == "periodic")
+    return strokes
+
+
+class TraceNode(NodeType):
+    """Step (d): the artist's rough strokes snapped onto the ink (§4.4)."""
+
+    name = "trace"
+    version = 1
+    doc = "Snap the artist's rough strokes to the ink with intelligent scissors, giving pixel chains (§4.4)."
+    inputs = (Input("ink", "exr", "the drawing's ink matte from scan"),)
+    params = (
+        Param("strokes", "prim", None, "scope of the strokes: linear BasisCurves in image pixels, time-sampled"),
+        Param("band_radius", "float", 8.0, "a traced path stays this close (px) to the drawn stroke", range=(1.0, None)),
+        Param("snap_radius", "float", 7.0, "a stroke point snaps to ink this close (px)", range=(0.0, None)),
+    )
+    outputs = (Output("traces", "usd", "one linear BasisCurves per stroke under /Traces (schemas/files/markers.md)"),)
+
+    def compute(self, ctx) -> None:
+        from pxr import Gf, Sdf, UsdGeom, Vt
+
+        (ink_path,) = ctx.inputs["ink"]
+        try:
+            coverage = read_image(ink_path).channel("A")
+        except ImageReadError as exc:
+            raise BadInput(exc.message, file=str(ink_path)) from None
+        cost = scissors_cost(coverage)
+        stage = new_layer_stage(ctx.output("traces"))
+        UsdGeom.Scope.Define(stage, TRACES_ROOT)
+        for name, (xy, closed) in read_strokes(ctx.stage(), ctx.params["strokes"], ctx.frame).items():
+            stroke = np.concatenate([xy, xy[:1]]) if closed else xy
+            if len(stroke) < 2:
+                raise BadInput(f"stroke {name!r} has one point at frame {ctx.frame:g}; a stroke needs two")
+            result = trace_stroke(coverage, stroke, band_radius=ctx.params["band_radius"],
+                                  snap_radius=ctx.params["snap_radius"], cost=cost)
+            chain = result.chain[:-1] if closed and len(result.chain) > 2 else result.chain
+            if result.unsnapped_segments:
+                ctx.log(f"stroke {name!r}: segments {list(result.unsnapped_segments)} found no ink; kept as drawn")
+            curve = UsdGeom.BasisCurves.Define(stage, f"{TRACES_ROOT}/{name}")
+            curve.CreateTypeAttr("linear")
+            curve.CreateWrapAttr("periodic" if closed else "nonperiodic")
+            curve.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(float(x), float(y), 0.0) for x, y in chain]))
+            curve.CreateCurveVertexCountsAttr(Vt.IntArray([len(chain)]))
+            curve.GetPrim().CreateAttribute(UNSNAPPED_ATTR, Sdf.ValueTypeNames.IntArray).Set(
+                Vt.IntArray(list(result.unsnapped_segments)))
+        stage.GetRootLayer().Save()
+
+
+def read_traces(stage) -> dict[str, tuple[np.ndarray, bool]]:
+    """The traced chains written by :class:`TraceNode`: {stroke name: ((N, 2) points, closed)}."""
+    from pxr import UsdGeom
+
+    traces = {}
+    for prim in stage.GetPrimAtPath(TRACES_ROOT).GetChildren():
+        curves = UsdGeom.BasisCurves(prim)
+        traces[prim.GetName()] = (np.asarray(curves.GetPointsAttr().Get(), dtype=np.float64)[:, :2],
+                                  curves.GetWrapAttr().Get() == "periodic")
+    return traces
