@@ -119,6 +119,7 @@ def _solve(design, targets: np.ndarray, fixed: dict[int, np.ndarray], closed: bo
 
 
 def _fit_count(pts: np.ndarray, t0: np.ndarray, n_ctrl: int, closed: bool):
+    """Solve for ``n_ctrl`` control points, correct the parameters once, solve again."""
     t = t0
     fixed = {} if closed else {0: pts[0], n_ctrl - 1: pts[-1]}
     for correct in (True, False):
@@ -137,6 +138,39 @@ def _fit_count(pts: np.ndarray, t0: np.ndarray, n_ctrl: int, closed: bool):
             t[0], t[-1] = 0.0, 1.0
     residual = np.linalg.norm(pts - design @ ctrl, axis=1)
     return ctrl, t, design, float(residual.max()), float(np.sqrt(np.mean(residual**2)))
+
+
+def _fit_companions(design, t, n_ctrl, closed, comps, wraps) -> tuple[np.ndarray, ...]:
+    fitted = []
+    for values, wrap in zip(comps, wraps):
+        targets = values
+        if closed and wrap is not None:
+            targets = values - np.outer(bspline.wrap_columns(t, n_ctrl), np.asarray(wrap, dtype=np.float64))
+        fixed = {} if closed else {0: values[0], n_ctrl - 1: values[-1]}
+        fitted.append(_solve(design, targets, fixed, closed))
+    return tuple(fitted)
+
+
+def _prepare_all(points, closed, companions):
+    pts = _prepare(points, closed)
+    comps = [np.asarray(c, dtype=np.float64) for c in companions]
+    if closed and len(pts) > 3 and np.array_equal(pts[0], pts[-1]):
+        pts, comps = pts[:-1], [c[:-1] for c in comps]
+    for c in comps:
+        if c.ndim != 2 or len(c) != len(pts) or not np.all(np.isfinite(c)):
+            raise FitError(f"a companion must be a finite (N, D) array with N = {len(pts)}, got shape {c.shape}")
+    return pts, comps
+
+
+def fit_fixed(points, n_control: int, *, closed: bool = False, companions=(), companion_wraps=None) -> SplineFit:
+    """Least-squares fit with exactly ``n_control`` control points (see :func:`fit_points`)."""
+    pts, comps = _prepare_all(points, closed, companions)
+    if n_control < bspline.min_control_points(closed=closed):
+        raise ValueError(f"need at least {bspline.min_control_points(closed=closed)} control points, got {n_control}")
+    ctrl, t, design, err_max, err_rms = _fit_count(pts, _initial_parameters(pts, closed), n_control, closed)
+    wraps = companion_wraps if companion_wraps is not None else [None] * len(comps)
+    return SplineFit(ctrl=ctrl, companions=_fit_companions(design, t, n_control, closed, comps, wraps),
+                     t=t, max_error=err_max, rms_error=err_rms, closed=closed)
 
 
 def fit_points(
@@ -164,13 +198,7 @@ def fit_points(
     """
     if not max_error > 0:
         raise ValueError(f"max_error must be a positive number of pixels, got {max_error}")
-    pts = _prepare(points, closed)
-    comps = [np.asarray(c, dtype=np.float64) for c in companions]
-    if closed and len(pts) > 3 and np.array_equal(pts[0], pts[-1]):
-        pts, comps = pts[:-1], [c[:-1] for c in comps]
-    for c in comps:
-        if c.ndim != 2 or len(c) != len(pts) or not np.all(np.isfinite(c)):
-            raise FitError(f"a companion must be a finite (N, D) array with N = {len(pts)}, got shape {c.shape}")
+    pts, comps = _prepare_all(points, closed, companions)
     t0 = _initial_parameters(pts, closed)
     k_min = bspline.min_control_points(closed=closed)
     k_max = max(k_min, max_control_points or len(pts) // 2)
@@ -201,14 +229,8 @@ def fit_points(
     ctrl, t, design, err_max, err_rms = attempt(high)
 
     wraps = companion_wraps if companion_wraps is not None else [None] * len(comps)
-    fitted = []
-    for values, wrap in zip(comps, wraps):
-        targets = values
-        if closed and wrap is not None:
-            targets = values - np.outer(bspline.wrap_columns(t, high), np.asarray(wrap, dtype=np.float64))
-        fixed = {} if closed else {0: values[0], high - 1: values[-1]}
-        fitted.append(_solve(design, targets, fixed, closed))
-    return SplineFit(ctrl=ctrl, companions=tuple(fitted), t=t, max_error=err_max, rms_error=err_rms, closed=closed)
+    return SplineFit(ctrl=ctrl, companions=_fit_companions(design, t, high, closed, comps, wraps),
+                     t=t, max_error=err_max, rms_error=err_rms, closed=closed)
 
 
 def unwrap_periodic(st: np.ndarray, periodic: tuple[bool, bool], *, closed: bool) -> tuple[np.ndarray, np.ndarray]:
