@@ -57,9 +57,23 @@ def camera_space_points(camera: Camera, points_world: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(camera.to_camera_space(points_world), dtype=np.float32)
 
 
-def projection_uniform(camera: Camera) -> bytes:
-    """``Camera.projection`` as the bytes of a GLSL ``mat4`` (column-major float32)."""
-    return np.ascontiguousarray(camera.projection.T, dtype=np.float32).tobytes()
+def projection_uniform(camera: Camera, *, rows: tuple[int, int] | None = None) -> bytes:
+    """``Camera.projection`` as the bytes of a GLSL ``mat4`` (column-major float32).
+
+    With ``rows = (r0, r1)`` the projection is narrowed to the frustum slice that shows
+    image rows [r0, r1) only, filling the whole viewport: clip y' = k (y - c w), where
+    [c - 1/k, c + 1/k] is the slice's range of NDC y (image y maps to NDC 1 - 2 y / H).
+    Rasterizing a tall image band by band this way samples the same points.
+    """
+    projection = camera.projection
+    if rows is not None:
+        r0, r1 = rows
+        k = camera.height / (r1 - r0)
+        centre = 1.0 - (r0 + r1) / camera.height
+        narrow = np.eye(4)
+        narrow[1, 1], narrow[1, 3] = k, -k * centre
+        projection = narrow @ projection
+    return np.ascontiguousarray(projection.T, dtype=np.float32).tobytes()
 
 
 def check_target_size(width: int, height: int) -> None:

@@ -112,6 +112,7 @@ def render_textured(
     *,
     supersample: int = 4,
     max_anisotropy: float = 16.0,
+    max_band_samples: int = 1 << 24,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Render textured meshes z-buffered from ``camera``, antialiased by supersampling.
 
@@ -132,6 +133,11 @@ def render_textured(
         s, the number of samples per pixel along each axis (s = 1: one sample at the centre).
     max_anisotropy : float
         Upper bound on anisotropic filtering (1 turns it off); capped at the driver's limit.
+    max_band_samples : int
+        The image is rendered in horizontal bands of at most this many samples (at least
+        one pixel row each), each through its own slice of the camera frustum, so memory
+        stays bounded (16 Mi samples: about 400 MB of targets) whatever the resolution and
+        ``supersample``; the result does not depend on it.
 
     Returns
     -------
@@ -152,26 +158,19 @@ def render_textured(
         raise ValueError(f"max_anisotropy must be >= 1, got {max_anisotropy}")
     s = int(supersample)
     width, height = camera.width, camera.height
-    check_target_size(width * s, height * s)
+    band_rows = int(np.clip(max_band_samples // (width * s * s), 1, height))
+    check_target_size(width * s, band_rows * s)
     textures = [layer.premultiplied() for layer in layers]
 
     ctx = gl_context()
+    rgba = np.zeros((height, width, 4), np.float32)
+    depth = np.full((height, width), np.inf, np.float32)
     with ExitStack() as resources:
         own = functools.partial(owned, resources)
-        colour_target = own(ctx.texture((width * s, height * s), 4, dtype="f4"))
-        depth_value_target = own(ctx.texture((width * s, height * s), 1, dtype="f4"))
-        depth_target = own(ctx.depth_texture((width * s, height * s)))
-        framebuffer = own(ctx.framebuffer([colour_target, depth_value_target], depth_target))
-        framebuffer.use()
-        framebuffer.viewport = (0, 0, width * s, height * s)
-        framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        ctx.disable(ctx.CULL_FACE | ctx.BLEND)
-        ctx.enable(ctx.DEPTH_TEST)
-        ctx.depth_func = "<"
         program = _program()
-        program["projection"].write(projection_uniform(camera))
         program["premultiplied_texture"].value = 0
         anisotropy = float(min(max_anisotropy, ctx.max_anisotropy))
+        draws = []
         for layer, premultiplied in zip(layers, textures):
             mesh = layer.mesh
             if not len(mesh.triangles):
@@ -182,18 +181,36 @@ def render_textured(
             texture.filter = (ctx.LINEAR_MIPMAP_LINEAR, ctx.LINEAR)
             texture.anisotropy = anisotropy
             texture.repeat_x, texture.repeat_y = layer.repeat_u, layer.repeat_v
-            texture.use(location=0)
             vertices = np.column_stack([camera_space_points(camera, mesh.points), mesh.st]).astype(np.float32)
             vbo = own(ctx.buffer(vertices.tobytes()))
             ibo = own(ctx.buffer(mesh.triangles.astype(np.int32).tobytes()))
-            own(ctx.vertex_array(program, [(vbo, "3f 2f", "in_camera", "in_st")], ibo, index_element_size=4)).render()
-        samples_rgba = read_attachment(framebuffer, 0, 4)
-        samples_depth = read_attachment(framebuffer, 1, 1)[..., 0]
+            vao = own(ctx.vertex_array(program, [(vbo, "3f 2f", "in_camera", "in_st")], ibo, index_element_size=4))
+            draws.append((texture, vao))
 
-    rgba = samples_rgba.reshape(height, s, width, s, 4).mean(axis=(1, 3), dtype=np.float64)
-    samples_depth = np.where(samples_depth > 0.0, samples_depth, np.float32(np.inf))
-    depth = samples_depth.reshape(height, s, width, s).min(axis=(1, 3))
-    return rgba.astype(np.float32), depth.astype(np.float32)
+        target_size = (width * s, band_rows * s)
+        colour_target = own(ctx.texture(target_size, 4, dtype="f4"))
+        depth_value_target = own(ctx.texture(target_size, 1, dtype="f4"))
+        depth_target = own(ctx.depth_texture(target_size))
+        framebuffer = own(ctx.framebuffer([colour_target, depth_value_target], depth_target))
+        framebuffer.use()
+        framebuffer.viewport = (0, 0, *target_size)
+        ctx.disable(ctx.CULL_FACE | ctx.BLEND)
+        ctx.enable(ctx.DEPTH_TEST)
+        ctx.depth_func = "<"
+        for row0 in range(0, height, band_rows):
+            rows = min(band_rows, height - row0)
+            framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            program["projection"].write(projection_uniform(camera, rows=(row0, row0 + band_rows)))
+            for texture, vao in draws:
+                texture.use(location=0)
+                vao.render()
+            samples_rgba = read_attachment(framebuffer, 0, 4)[: rows * s]
+            samples_depth = read_attachment(framebuffer, 1, 1)[: rows * s, :, 0]
+            band = slice(row0, row0 + rows)
+            rgba[band] = samples_rgba.reshape(rows, s, width, s, 4).mean(axis=(1, 3), dtype=np.float64)
+            samples_depth = np.where(samples_depth > 0.0, samples_depth, np.float32(np.inf))
+            depth[band] = samples_depth.reshape(rows, s, width, s).min(axis=(1, 3))
+    return rgba, depth
 
 
 @functools.cache

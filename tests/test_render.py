@@ -195,3 +195,20 @@ def test_texture_orientation_matches_the_texture_coordinate_test(testdata):
         my_dark = (mine < 0.5).astype(float)
         scores = [np.corrcoef(candidate.ravel(), shot_dark.ravel())[0, 1] for candidate in map(antisymmetric, dihedral(my_dark))]
         assert scores[0] > 0.8 and scores[0] > max(scores[1:]) + 0.5, (my_centre, np.round(scores, 2))
+
+
+def test_rendering_in_bands_gives_the_same_image():
+    triangle = TriMesh(
+        CAMERA.unproject(np.array([[3.3, 92.1], [120.7, 80.2], [40.2, 2.9]]), np.array([4.0, 6.0, 9.0])),
+        [[0, 1, 2]], [[0, 0], [1, 0], [0.5, 1]], [0], np.arange(3),
+    )
+    layers = [TexturedMesh(triangle, ramp_texture(64)), TexturedMesh(grid_patch(2.0, 2.0, 3, 3), ramp_texture(16)[::-1])]
+    whole_rgba, whole_depth = render_textured(layers, CAMERA)
+    # bands of 7 rows (96 is no multiple of 7): each through its own slice of the frustum
+    band_rgba, band_depth = render_textured(layers, CAMERA, max_band_samples=128 * 16 * 7)
+    # the same samples up to rounding: a sample on an edge may fall either way (1/s² of a pixel)
+    assert np.abs(band_rgba - whole_rgba).max() <= 1 / 16 + 1e-4
+    assert np.count_nonzero(np.abs(band_rgba - whole_rgba) > 1e-4) <= 10
+    assert np.array_equal(np.isinf(band_depth), np.isinf(whole_depth))
+    finite = np.isfinite(whole_depth)
+    assert np.allclose(band_depth[finite], whole_depth[finite], rtol=1e-5)
