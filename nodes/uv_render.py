@@ -43,6 +43,8 @@ from celtex.nodes.mesh import TriMesh
 
 UV_PASSES = ("u", "v", "id", "Z", "P", "face")
 
+_FLOAT32_EXACT = 1 << 24  # ids and face indices are whole numbers stored in float32
+
 _VERTEX_SHADER = """
 #version 330
 uniform mat4 projection;
@@ -100,14 +102,17 @@ def render_uv_image(
     Raises
     ------
     ValueError
-        For a texture id below 1 or not an integer, or an image too large for the context.
+        For a texture id that is not an integer in [1, 2**24), a face index of 2**24 or
+        more (float32 could not hold it exactly), or an image too large for the context.
     """
     pairs = [(meshes, texture_id)] if isinstance(meshes, TriMesh) else list(meshes)
     for mesh, mesh_id in pairs:
         if not isinstance(mesh, TriMesh):
             raise TypeError(f"expected TriMesh or (TriMesh, id) pairs, got {type(mesh).__name__}")
-        if int(mesh_id) != mesh_id or mesh_id < 1:
-            raise ValueError(f"texture ids must be integers >= 1 (0 is the background), got {mesh_id!r}")
+        if int(mesh_id) != mesh_id or not 1 <= mesh_id < _FLOAT32_EXACT:
+            raise ValueError(f"texture ids must be integers in [1, 2**24) (0 is the background), got {mesh_id!r}")
+        if len(mesh.face_index) and mesh.face_index.max() >= _FLOAT32_EXACT:
+            raise ValueError(f"face indices must stay below 2**24 to be exact in float32, got {mesh.face_index.max()}")
     width, height = camera.width, camera.height
     check_target_size(width, height)
 
@@ -118,17 +123,18 @@ def render_uv_image(
 
     covered = triangle > 0
     hit = triangle[covered] - 1
+    zero = np.float32(0.0)
     passes = {
-        "u": np.where(covered, st_depth[..., 0], 0.0),
-        "v": np.where(covered, st_depth[..., 1], 0.0),
-        "id": np.zeros((height, width)),
-        "Z": np.where(covered, st_depth[..., 2], np.inf),
-        "P": np.where(covered[..., None], world[..., :3], 0.0),
-        "face": np.full((height, width), -1.0),
+        "u": np.where(covered, st_depth[..., 0], zero),
+        "v": np.where(covered, st_depth[..., 1], zero),
+        "id": np.zeros((height, width), np.float32),
+        "Z": np.where(covered, st_depth[..., 2], np.float32(np.inf)),
+        "P": np.where(covered[..., None], world[..., :3], zero),
+        "face": np.full((height, width), -1.0, np.float32),
     }
     passes["id"][covered] = triangle_id[hit]
     passes["face"][covered] = triangle_face[hit]
-    return {name: np.ascontiguousarray(passes[name], dtype=np.float32) for name in UV_PASSES}
+    return {name: np.ascontiguousarray(passes[name]) for name in UV_PASSES}
 
 
 def _rasterize(meshes: list[TriMesh], camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

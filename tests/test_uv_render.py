@@ -143,7 +143,7 @@ def test_an_empty_view_is_a_valid_empty_uv_image():
 
 def test_bad_texture_ids_are_refused():
     camera = look_at_camera((0, 0, 5), (0, 0, 0), vertical_fov_deg=30, width=8, height=8)
-    with pytest.raises(ValueError, match="texture ids must be integers >= 1"):
+    with pytest.raises(ValueError, match=r"texture ids must be integers in \[1, 2\*\*24\)"):
         render_uv_image([(grid_patch(1, 1, 1, 1), 0)], camera)
 
 
