@@ -1,0 +1,605 @@
+"""The depth-preserving warp of the model's projection onto the drawing (paper §5, §6.1–6.4).
+
+Every marker pair i gives, at each uniform sample t_k of its curves, two coordinate systems:
+one on the model marker M_i (origin M_i(t), abscissa its tangent, ordinate perpendicular) and
+one on the drawing marker D_i. A screen point p has coordinates (x, y) in the model system and
+the tentative drawing point q_i(t) = D_i(t) + x x̂_d + y ŷ_d (eq. 1). The warped point is the
+weighted average (eq. 4)::
+
+    q = sum_i w_i ∫ c_i(t) q_i(t) dt  /  sum_i w_i ∫ c_i(t) dt,   c_i(t) = 1 / (ε + d_i(t)^f)  (3)
+
+where d_i(t) is the distance between the 3-D point under p and the 3-D point under M_i(t) on
+the undeformed reference mesh — world-space or along the surface (§5.1) — measured relative
+to a reference length (the model's bounding-box diagonal), so that ε and f mean the same
+whatever the scene's units. ``distance="screen"`` is the traditional 2-D variant the paper
+contrasts its warp with (Figure 6), kept for comparison.
+
+The integrals are the trapezoid rule on the uniform samples (periodic for closed curves,
+§5.3). Marker points (§6.3) are single coordinate systems that enter the same sums with
+quadrature weight w_i. §6.4's ordinate direction adjustment replaces each drawing ordinate
+ŷ_d by ŷ'_d before eq. (1), computed once per sample (:func:`adjust_ordinates`).
+
+Depth is kept by :func:`warp_mesh_points`: it projects the vertices, warps their screen points
+and unprojects them at their original camera depth (§5).
+
+Image space follows DESIGN.md: pixels, origin top-left, x right, y down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+from typing import Literal, Sequence
+
+import numpy as np
+from scipy.spatial.distance import cdist
+
+from .camera import Camera
+from .surface_distance import SurfaceDistances, surface_distances
+
+Distance = Literal["world", "surface", "screen"]
+Method = Literal["fast", "reference"]
+
+#: Vertex-sample products per chunk: bounds the warp's working memory (about 4 bytes each on
+#: the fast path, about 50 on the reference path) whatever the vertex count.
+CHUNK_ELEMENTS = 1 << 20
+
+
+def _as_array(name: str, what: str, value, shape: tuple) -> np.ndarray:
+    """``value`` as float64 of ``shape`` (``None`` entries free), finite, or a ValueError."""
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, array.shape)):
+        want = "(" + ", ".join("S" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"marker {name!r}: {what} must have shape {want}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"marker {name!r}: {what} contains NaN or infinite values")
+    return array
+
+
+def _unit(name: str, what: str, vectors: np.ndarray) -> np.ndarray:
+    """Rows of ``vectors`` normalised; a zero row is a ValueError naming the marker."""
+    norm = np.linalg.norm(vectors, axis=-1, keepdims=True)
+    if np.any(norm <= 0.0):
+        raise ValueError(f"marker {name!r}: {what} has a zero-length vector")
+    return vectors / norm
+
+
+def _perpendicular(v: np.ndarray) -> np.ndarray:
+    """The ordinate of an abscissa: ``v`` turned a quarter turn, (x, y) -> (-y, x)."""
+    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+@dataclass(frozen=True)
+class MarkerPairSamples:
+    """One marker pair i sampled uniformly in t (paper §5.1, §5.3).
+
+    All arrays have one row per sample t_k, k = 0 .. S-1: t_k = k / (S - 1) for an open pair,
+    t_k = k / S for a closed one (the sample at t = 1 would repeat t = 0).
+
+    Attributes
+    ----------
+    name : str
+        The pair's name, for error messages.
+    model_xy, model_tangent : (S, 2)
+        M_i(t) in image-space pixels and its tangent (any length; normalised here).
+    model_P : (S, 3)
+        The 3-D point under M_i(t) on the undeformed reference mesh (world space).
+    model_st, model_st_tangent : (S, 2)
+        Its parameter-space point and the marker's direction in parameter space (§6.4's
+        ŷ_p is taken perpendicular to it). A zero st tangent leaves that sample out of §6.4.
+    drawing_xy, drawing_tangent : (S, 2)
+        D_i(t) and its tangent in image space.
+    weight : float
+        The user's weight w_i > 0 of eq. (4).
+    closed : bool
+        Whether both curves are closed (periodic in t).
+    """
+
+    name: str
+    model_xy: np.ndarray
+    model_tangent: np.ndarray
+    model_P: np.ndarray
+    model_st: np.ndarray
+    model_st_tangent: np.ndarray
+    drawing_xy: np.ndarray
+    drawing_tangent: np.ndarray
+    weight: float = 1.0
+    closed: bool = False
+
+    def __post_init__(self) -> None:
+        name = self.name
+        n = np.shape(self.drawing_xy)[0] if np.ndim(self.drawing_xy) == 2 else 0
+        if n < 2:
+            raise ValueError(f"marker {name!r}: the drawing marker has {n} sample(s); a marker needs at least two")
+        for field, cols in [("model_xy", 2), ("model_tangent", 2), ("model_P", 3), ("model_st", 2),
+                            ("model_st_tangent", 2), ("drawing_xy", 2), ("drawing_tangent", 2)]:
+            object.__setattr__(self, field, _as_array(name, field, getattr(self, field), (n, cols)))
+        if not (np.isfinite(self.weight) and self.weight > 0.0):
+            raise ValueError(f"marker {name!r}: weight must be a positive number, got {self.weight}")
+        for curve in ("model", "drawing"):
+            xy = getattr(self, f"{curve}_xy")
+            if np.ptp(xy, axis=0).max() <= 0.0:
+                raise ValueError(f"marker {name!r}: the {curve} marker has zero length (all samples coincide)")
+            _unit(name, f"{curve}_tangent", getattr(self, f"{curve}_tangent"))
+
+    @property
+    def quadrature(self) -> np.ndarray:
+        """(S,) trapezoid weights of ∫_0^1 dt on the samples (periodic for a closed pair)."""
+        n = len(self.model_xy)
+        if self.closed:
+            return np.full(n, 1.0 / n)
+        weights = np.full(n, 1.0 / (n - 1))
+        weights[[0, -1]] *= 0.5
+        return weights
+
+
+@dataclass(frozen=True)
+class MarkerPointSamples:
+    """A marker point (§6.3): one coordinate system, embedded in the image plane.
+
+    It adds to the sums of eq. (4) like one curve sample with quadrature weight ``weight``.
+    Its abscissa directions default to the image x axis (a pure translation); it takes no
+    part in §6.4's adjustment, having no direction in parameter space.
+    """
+
+    name: str
+    model_xy: np.ndarray
+    model_P: np.ndarray
+    drawing_xy: np.ndarray
+    weight: float = 1.0
+    model_direction: np.ndarray = (1.0, 0.0)
+    drawing_direction: np.ndarray = (1.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for field, cols in [("model_xy", 2), ("model_P", 3), ("drawing_xy", 2),
+                            ("model_direction", 2), ("drawing_direction", 2)]:
+            object.__setattr__(self, field, _as_array(self.name, field, getattr(self, field), (cols,)))
+        if not (np.isfinite(self.weight) and self.weight > 0.0):
+            raise ValueError(f"marker {self.name!r}: weight must be a positive number, got {self.weight}")
+        _unit(self.name, "model_direction", self.model_direction)
+        _unit(self.name, "drawing_direction", self.drawing_direction)
+
+
+Marker = MarkerPairSamples | MarkerPointSamples
+
+
+def _polyline(name: str, what: str, points, cols: int, closed: bool) -> np.ndarray:
+    """A polyline as float64 (n, cols), at least two distinct points, closing point dropped."""
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != cols:
+        raise ValueError(f"marker {name!r}: the {what} polyline must have shape (n, {cols}), got {points.shape}")
+    if len(points) < 2:
+        raise ValueError(f"marker {name!r}: the {what} polyline has {len(points)} point(s); a marker needs at least two")
+    if not np.all(np.isfinite(points)):
+        raise ValueError(f"marker {name!r}: the {what} polyline contains NaN or infinite values")
+    if closed and len(points) > 2 and np.array_equal(points[0], points[-1]):
+        points = points[:-1]
+    return points
+
+
+def _arc_resample(xy: np.ndarray, values: Sequence[np.ndarray], samples: int, closed: bool,
+                  name: str, what: str) -> list[np.ndarray]:
+    """Resample ``values`` (arrays along the polyline ``xy``) uniformly in ``xy``'s arc length."""
+    if closed:
+        xy = np.vstack([xy, xy[:1]])
+        values = [np.vstack([v, v[:1]]) for v in values]
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    if arc[-1] <= 0.0:
+        raise ValueError(f"marker {name!r}: the {what} marker has zero length")
+    t = np.arange(samples) / samples if closed else np.linspace(0.0, 1.0, samples)
+    return [np.stack([np.interp(t * arc[-1], arc, v[:, c]) for c in range(v.shape[1])], axis=1)
+            for v in values]
+
+
+def _derivative(values: np.ndarray, closed: bool) -> np.ndarray:
+    """d(values)/dk by central differences (periodic when closed, second order at open ends)."""
+    if closed:
+        return 0.5 * (np.roll(values, -1, axis=0) - np.roll(values, 1, axis=0))
+    return np.gradient(values, axis=0, edge_order=2 if len(values) > 2 else 1)
+
+
+def pair_samples_from_polylines(
+    name: str, model_xy, model_P, model_st, drawing_xy, *, samples: int = 256, weight: float = 1.0,
+    closed: bool = False, align: bool = True, st_periodic: tuple[bool, bool] = (False, False),
+) -> MarkerPairSamples:
+    """Uniform samples of a marker pair from dense polylines (paper §4.2, §5.3).
+
+    Each curve is parameterized by its own image-space arc length (the paper's chord-length
+    parameterized markers), so M(t) and D(t) are the points at the same fraction t of their
+    lengths. ``model_P`` (n, 3) and ``model_st`` (n, 2) ride along the model polyline
+    ``model_xy`` (n, 2) and are interpolated at the same places. Tangents are central
+    differences of the resampled points.
+
+    Parameters
+    ----------
+    name : str
+        The pair's name, for error messages.
+    model_xy, model_P, model_st : (n, 2), (n, 3), (n, 2)
+        The model marker's screen polyline and, per point, its surface point and st.
+    drawing_xy : (m, 2)
+        The drawing marker's polyline.
+    samples : int
+        S, the number of uniform samples of each curve.
+    weight : float
+        w_i of eq. (4).
+    closed : bool
+        Whether both markers are closed curves (a repeated closing point is dropped).
+    align : bool
+        Orient (and for closed curves phase) the drawing marker to the model's with
+        :func:`align_pair`.
+    st_periodic : (bool, bool)
+        Whether u, v wrap at 1, so that st is unwrapped across the seam before interpolating
+        and differencing.
+
+    Returns
+    -------
+    MarkerPairSamples
+    """
+    if samples < 2:
+        raise ValueError(f"marker {name!r}: samples must be at least 2, got {samples}")
+    model_xy = _polyline(name, "model", model_xy, 2, closed)
+    model_P = _polyline(name, "model 3-D", model_P, 3, False)
+    model_st = _polyline(name, "model st", model_st, 2, False)
+    drawing_xy = _polyline(name, "drawing", drawing_xy, 2, closed)
+    model_P, model_st = model_P[: len(model_xy)], model_st[: len(model_xy)]
+    if not len(model_P) == len(model_st) == len(model_xy):
+        raise ValueError(f"marker {name!r}: model_xy, model_P and model_st must have one row per model point")
+    st = model_st.copy()
+    for axis, periodic in enumerate(st_periodic):
+        if periodic:
+            st[:, axis] = np.unwrap(st[:, axis], period=1.0)
+    m_xy, m_P, m_st = _arc_resample(model_xy, [model_xy, model_P, st], samples, closed, name, "model")
+    st_tangent = _derivative(m_st, closed)
+    if closed and any(st_periodic):
+        # the closing step of a loop around a periodic direction jumps by one period
+        for axis, periodic in enumerate(st_periodic):
+            if periodic:
+                st_tangent[:, axis] = (st_tangent[:, axis] + 0.5) % 1.0 - 0.5
+    for axis, periodic in enumerate(st_periodic):
+        if periodic:
+            m_st[:, axis] %= 1.0
+    (d_xy,) = _arc_resample(drawing_xy, [drawing_xy], samples, closed, name, "drawing")
+    pair = MarkerPairSamples(
+        name=name, model_xy=m_xy, model_tangent=_derivative(m_xy, closed), model_P=m_P, model_st=m_st,
+        model_st_tangent=st_tangent, drawing_xy=d_xy, drawing_tangent=_derivative(d_xy, closed),
+        weight=weight, closed=closed,
+    )
+    return align_pair(pair) if align else pair
+
+
+def align_pair(pair: MarkerPairSamples) -> MarkerPairSamples:
+    """Orient the drawing marker like the model marker, and for closed pairs choose its phase.
+
+    Both sample sets are normalised (centroid removed, divided by their RMS radius) so that
+    only shape and placement along the curve count. An open drawing marker is reversed when
+    that lowers the summed squared distance sum_k |m_k - d_k|^2; a closed one takes, over
+    both orientations and all S cyclic shifts, the one with the lowest such sum (the shifts'
+    costs come from one FFT cross-correlation, the samples seen as complex numbers). A shift
+    by whole samples keeps t_k uniform, so the phase is resolved to 1/S.
+
+    Returns the pair with ``drawing_xy`` and ``drawing_tangent`` reordered (a reversed
+    marker's tangents are negated); the model marker is untouched.
+    """
+    def normalised(xy: np.ndarray) -> np.ndarray:
+        centred = xy - xy.mean(axis=0)
+        z = centred[:, 0] + 1j * centred[:, 1]
+        return z / np.sqrt(np.mean(np.abs(z) ** 2))
+
+    m, d = normalised(pair.model_xy), normalised(pair.drawing_xy)
+    xy, tangent = pair.drawing_xy, pair.drawing_tangent
+    candidates = [(xy, tangent), (xy[::-1], -tangent[::-1])]
+    if pair.closed:
+        # Re sum_j conj(m_j) d_(j+k): the larger, the smaller sum_j |m_j - d_(j+k)|^2
+        scores = [np.real(np.fft.ifft(np.conj(np.fft.fft(m)) * np.fft.fft(dz))) for dz in (d, d[::-1])]
+        best = int(np.argmax([s.max() for s in scores]))
+        shift = int(np.argmax(scores[best]))
+        xy, tangent = (np.roll(a, -shift, axis=0) for a in candidates[best])
+    else:
+        costs = [np.sum(np.abs(m - dz) ** 2) for dz in (d, d[::-1])]
+        xy, tangent = candidates[int(np.argmin(costs))]
+    return MarkerPairSamples(
+        name=pair.name, model_xy=pair.model_xy, model_tangent=pair.model_tangent, model_P=pair.model_P,
+        model_st=pair.model_st, model_st_tangent=pair.model_st_tangent, drawing_xy=np.ascontiguousarray(xy),
+        drawing_tangent=np.ascontiguousarray(tangent), weight=pair.weight, closed=pair.closed,
+    )
+
+
+@dataclass(frozen=True)
+class CoordinateSystems:
+    """The K coordinate-system pairs of all markers, concatenated in marker order (§5.3).
+
+    Row k is one sample t of one marker: model origin ``model_xy`` with orthonormal axes
+    ``model_x``, ``model_y``; drawing origin ``drawing_xy`` with abscissa ``drawing_x`` and
+    ordinate ``drawing_y`` (perpendicular, or §6.4-adjusted); ``model_P`` its 3-D point,
+    ``st_y`` the parameter-space ordinate ŷ_p (zero where undefined: marker points), and
+    ``quadrature`` w_i times the sample's share of ∫ dt, so eq. (4)'s sums are sums over k.
+    """
+
+    model_xy: np.ndarray
+    model_x: np.ndarray
+    model_y: np.ndarray
+    drawing_xy: np.ndarray
+    drawing_x: np.ndarray
+    drawing_y: np.ndarray
+    model_P: np.ndarray
+    st_y: np.ndarray
+    quadrature: np.ndarray
+
+
+def coordinate_systems(markers: Sequence[Marker]) -> CoordinateSystems:
+    """Build every marker's coordinate systems once (§5.1, §5.3), with perpendicular ordinates."""
+    if len(markers) == 0:
+        raise ValueError("the warp needs at least one marker pair")
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in CoordinateSystems.__dataclass_fields__}
+    for marker in markers:
+        if isinstance(marker, MarkerPairSamples):
+            model_x = _unit(marker.name, "model_tangent", marker.model_tangent)
+            drawing_x = _unit(marker.name, "drawing_tangent", marker.drawing_tangent)
+            st_norm = np.linalg.norm(marker.model_st_tangent, axis=1, keepdims=True)
+            st_x = np.divide(marker.model_st_tangent, st_norm, out=np.zeros_like(marker.model_st_tangent), where=st_norm > 0)
+            rows = dict(model_xy=marker.model_xy, model_x=model_x, drawing_xy=marker.drawing_xy,
+                        drawing_x=drawing_x, model_P=marker.model_P, st_y=_perpendicular(st_x),
+                        quadrature=marker.weight * marker.quadrature)
+        elif isinstance(marker, MarkerPointSamples):
+            rows = dict(model_xy=marker.model_xy[None], model_x=marker.model_direction[None] / np.linalg.norm(marker.model_direction),
+                        drawing_xy=marker.drawing_xy[None],
+                        drawing_x=marker.drawing_direction[None] / np.linalg.norm(marker.drawing_direction),
+                        model_P=marker.model_P[None], st_y=np.zeros((1, 2)), quadrature=np.array([marker.weight]))
+        else:
+            raise TypeError(f"markers must be MarkerPairSamples or MarkerPointSamples, got {type(marker).__name__}")
+        rows["model_y"] = _perpendicular(rows["model_x"])
+        rows["drawing_y"] = _perpendicular(rows["drawing_x"])
+        for key, value in rows.items():
+            parts[key].append(value)
+    return CoordinateSystems(**{k: np.concatenate(v) for k, v in parts.items()})
+
+
+def adjust_ordinates(systems: CoordinateSystems, between: np.ndarray, *, epsilon_adj: float = 1e-4,
+                     f_adj: float = 2.5) -> CoordinateSystems:
+    """§6.4's ordinate direction adjustment of every drawing coordinate system.
+
+    For the system at D(s), each system t (of every marker curve, unweighted by w_i) proposes
+    ŷ'_d(t): the rotation taking ŷ_m(t) to ŷ_m(s), applied to ŷ_d(t). In the plane that is
+    ŷ_m(s) turned by the angle from x̂_m(t) to x̂_d(t), r(t) = x̂_d(t) / x̂_m(t) as unit complex
+    numbers, so eq. (5) is ŷ'_d(s) = (sum_t c'(t) r(t) / sum_t c'(t)) ŷ_m(s), renormalised, with
+
+        c'(t) = (1 - |ŷ_p(s) · ŷ_p(t)|) / (ε' + d'(s, t)^f')
+
+    (the printed denominator's "c' + d'(t)f'" is a typo for ε' + d'(t)^f'). The absolute
+    value makes c' independent of each marker's arbitrary orientation; the paper's signed
+    form would give antiparallel systems (opposite borders of a carpet) twice the weight of
+    perpendicular ones, which §6.4's stated intent ("larger when ... perpendicular") rules
+    out. Where every contributing system is parallel in parameter space to s (sum c' ≈ 0,
+    relative to sum 1/(ε' + d'^f')) or the proposals cancel, the orthogonal ŷ_d is kept, as
+    the paper says.
+
+    Parameters
+    ----------
+    systems : CoordinateSystems
+        From :func:`coordinate_systems`.
+    between : (K, K)
+        d'(s, t): distances between the systems' model points, relative to the reference
+        length (computed as for the warp's d, §5.1).
+    epsilon_adj, f_adj : float
+        ε' and f'.
+    """
+    if not (epsilon_adj > 0 and f_adj > 0):
+        raise ValueError(f"epsilon_adj and f_adj must be positive, got {epsilon_adj}, {f_adj}")
+    has_st = np.any(systems.st_y != 0.0, axis=1)
+    if not np.any(has_st):
+        return systems
+    idx = np.flatnonzero(has_st)
+    st_y = systems.st_y[idx]
+    falloff = 1.0 / (epsilon_adj + between[np.ix_(idx, idx)] ** f_adj)
+    c_adj = (1.0 - np.abs(st_y @ st_y.T)) * falloff
+    z = lambda v: v[:, 0] + 1j * v[:, 1]  # noqa: E731
+    rotation = z(systems.drawing_x[idx]) / z(systems.model_x[idx])
+    total = c_adj.sum(axis=1)
+    mean_rotation = (c_adj @ rotation) / np.where(total > 0, total, 1.0)
+    turned = mean_rotation * z(systems.model_y[idx])
+    keep = (total > 1e-12 * falloff.sum(axis=1)) & (np.abs(turned) > 1e-9)
+    drawing_y = systems.drawing_y.copy()
+    adjusted = turned[keep] / np.abs(turned[keep])
+    drawing_y[idx[keep]] = np.stack([adjusted.real, adjusted.imag], axis=1)
+    return CoordinateSystems(**{**systems.__dict__, "drawing_y": drawing_y})
+
+
+def _check_points(p_xy, p_world) -> tuple[np.ndarray, np.ndarray]:
+    p_xy = np.asarray(p_xy, dtype=np.float64)
+    p_world = np.asarray(p_world, dtype=np.float64)
+    if p_xy.ndim != 2 or p_xy.shape[1] != 2:
+        raise ValueError(f"p_xy must have shape (N, 2), got {p_xy.shape}")
+    if p_world.shape != (len(p_xy), 3):
+        raise ValueError(f"p_world must have shape (N, 3) = ({len(p_xy)}, 3), got {p_world.shape}")
+    for what, a in (("p_xy", p_xy), ("p_world", p_world)):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{what} contains NaN or infinite values")
+    return p_xy, p_world
+
+
+def _diagonal(points: np.ndarray) -> float:
+    """The bounding-box diagonal, the box aligned with the points' principal axes for 2-D
+    points (so a rotated drawing gets the same length; a world-space box is the model's own)."""
+    if points.shape[1] == 2 and len(points) > 1:
+        centred = points - points.mean(axis=0)
+        points = centred @ np.linalg.svd(centred, full_matrices=False)[2].T
+    return float(np.linalg.norm(np.ptp(points, axis=0)))
+
+
+def warp_screen_points(
+    p_xy, p_world, markers: Sequence[Marker], *, epsilon: float = 1e-4, f: float = 2.5,
+    distance: Distance = "world", surface_distances: SurfaceDistances | None = None,
+    reference_length: float | None = None, ordinate_adjustment: bool = True,
+    epsilon_adj: float = 1e-4, f_adj: float = 2.5, method: Method = "fast",
+) -> np.ndarray:
+    """Warp screen points by eqs. (1)–(4) of paper §5, with §6.3 marker points and §6.4.
+
+    Parameters
+    ----------
+    p_xy : (N, 2)
+        The points' image-space positions (the projected vertices).
+    p_world : (N, 3)
+        The 3-D points under them on the undeformed reference mesh (world space).
+    markers : sequence of MarkerPairSamples and MarkerPointSamples
+        The marker pairs (and marker points), with weights w_i.
+    epsilon, f : float
+        ε and f of eq. (3), for distances relative to ``reference_length`` (§6.1: ε = 1e-4,
+        f between 2 and 3).
+    distance : {"world", "surface", "screen"}
+        d(t): world-space distance on the reference mesh, distance along its surface
+        (``surface_distances`` required), or the 2-D image distance of traditional warps.
+    surface_distances : SurfaceDistances, optional
+        For ``distance="surface"``: ``to_vertices`` (K, N) from every marker sample (all
+        markers' samples concatenated in order) to every point, ``between_sources`` (K, K);
+        world units. See :func:`marker_surface_distances`.
+    reference_length : float, optional
+        The length distances are divided by: by default the bounding-box diagonal of
+        ``p_world`` (for ``distance="screen"``, of ``p_xy`` in its principal axes, so that it
+        turns with the image). Pass the whole model's when the points are only part of it.
+    ordinate_adjustment : bool
+        Apply §6.4 (:func:`adjust_ordinates`) with ``epsilon_adj``, ``f_adj`` (ε', f').
+    method : {"fast", "reference"}
+        "reference" evaluates eq. (1) per sample in float64; "fast" evaluates the weights
+        c_i(t) in float32 and sums eq. (4) as one matrix product, using that eq. (1) is
+        affine in p: q_i(t) = p + (A - I)(p - M) + (D - M) with A = x̂_d x̂_mᵀ + ŷ_d ŷ_mᵀ.
+        They agree to about 1e-7 of the drawing's size.
+
+    Returns
+    -------
+    q_xy : (N, 2) float64
+        The warped image-space points.
+    """
+    p_xy, p_world = _check_points(p_xy, p_world)
+    if not (epsilon > 0 and f > 0):
+        raise ValueError(f"epsilon and f must be positive, got {epsilon}, {f}")
+    if distance not in ("world", "surface", "screen"):
+        raise ValueError(f"distance must be 'world', 'surface' or 'screen', got {distance!r}")
+    if method not in ("fast", "reference"):
+        raise ValueError(f"method must be 'fast' or 'reference', got {method!r}")
+    systems = coordinate_systems(markers)
+    K = len(systems.quadrature)
+    if reference_length is None:
+        reference_length = _diagonal(p_xy if distance == "screen" else p_world)
+    if not (np.isfinite(reference_length) and reference_length > 0):
+        raise ValueError(f"reference_length must be positive, got {reference_length} (a degenerate model?)")
+
+    if distance == "surface":
+        if surface_distances is None:
+            raise ValueError("distance='surface' needs surface_distances (see marker_surface_distances)")
+        to_points = np.asarray(surface_distances.to_vertices)
+        between = np.asarray(surface_distances.between_sources, dtype=np.float64) / reference_length
+        if to_points.shape != (K, len(p_xy)) or between.shape != (K, K):
+            raise ValueError(f"surface_distances must be ({K}, {len(p_xy)}) and ({K}, {K}) for {K} marker samples "
+                             f"and {len(p_xy)} points, got {to_points.shape} and {between.shape}")
+    else:
+        to_points = None
+        origins = systems.model_xy if distance == "screen" else systems.model_P
+        between = cdist(origins, origins) / reference_length
+    if ordinate_adjustment:
+        systems = adjust_ordinates(systems, between, epsilon_adj=epsilon_adj, f_adj=f_adj)
+
+    q = np.empty_like(p_xy)
+    chunk = max(1, CHUNK_ELEMENTS // K)
+    if method == "fast":
+        kernel = partial(_warp_chunk_fast, systems=systems, coefficients=_affine_coefficients(systems),
+                         distance=distance, length=reference_length, epsilon=epsilon, f=f)
+    else:
+        kernel = partial(_warp_chunk_reference, systems=systems, distance=distance, length=reference_length,
+                         epsilon=epsilon, f=f)
+    for start in range(0, len(p_xy), chunk):
+        rows = slice(start, start + chunk)
+        q[rows] = kernel(p_xy[rows], p_world[rows], None if to_points is None else to_points[:, rows].T)
+    return q
+
+
+def _warp_chunk_reference(p_xy, p_world, surface, *, systems: CoordinateSystems, distance, length, epsilon, f):
+    """Eqs. (1)–(4) as written, in float64: q(t) per sample, then the c-weighted average."""
+    if distance == "surface":
+        d = surface / length
+    elif distance == "screen":
+        d = cdist(p_xy, systems.model_xy) / length
+    else:
+        d = cdist(p_world, systems.model_P) / length
+    offset = p_xy[:, None, :] - systems.model_xy[None]                     # p - M(t)
+    x = np.einsum("nkc,kc->nk", offset, systems.model_x)
+    y = np.einsum("nkc,kc->nk", offset, systems.model_y)
+    q_t = systems.drawing_xy + x[..., None] * systems.drawing_x + y[..., None] * systems.drawing_y  # eq. (1)
+    weights = systems.quadrature / (epsilon + d ** f)                       # w_i c_i(t) dt, eq. (3)
+    return np.einsum("nk,nkc->nc", weights, q_t) / weights.sum(axis=1, keepdims=True)  # eq. (4)
+
+
+def _warp_chunk_fast(p_xy, p_world, surface, *, systems: CoordinateSystems, coefficients, distance, length, epsilon, f):
+    """Eq. (4) as one float32 matrix product over samples (see warp_screen_points, method)."""
+    if distance == "surface":
+        d_pow = np.power((surface / length).astype(np.float32), np.float32(f))
+    else:
+        a, b = (p_xy, systems.model_xy) if distance == "screen" else (p_world, systems.model_P)
+        d_pow = np.power(cdist(a / length, b / length, "sqeuclidean").astype(np.float32), np.float32(f / 2))
+    np.add(d_pow, np.float32(epsilon), out=d_pow)
+    weights = np.divide(systems.quadrature.astype(np.float32), d_pow, out=d_pow)  # w_i c_i(t) dt
+    coefficients, centre = coefficients
+    sums = (weights @ coefficients).astype(np.float64)                      # (n, 7)
+    rel = p_xy - centre
+    lin = sums[:, :4].reshape(-1, 2, 2)
+    return p_xy + (np.einsum("nij,nj->ni", lin, rel) + sums[:, 4:6]) / sums[:, 6:7]
+
+
+def _affine_coefficients(systems: CoordinateSystems) -> tuple[np.ndarray, np.ndarray]:
+    """Per sample, eq. (1) as p -> p + (A - I)(p - centre) + e: rows [(A - I) flat, e, 1] (K, 7)."""
+    centre = systems.model_xy.mean(axis=0)
+    a = (np.einsum("ki,kj->kij", systems.drawing_x, systems.model_x)
+         + np.einsum("ki,kj->kij", systems.drawing_y, systems.model_y) - np.eye(2))
+    e = systems.drawing_xy - systems.model_xy - np.einsum("kij,kj->ki", a, systems.model_xy - centre)
+    coefficients = np.concatenate([a.reshape(-1, 4), e, np.ones((len(e), 1))], axis=1)
+    return coefficients.astype(np.float32), centre
+
+
+def marker_surface_distances(points_world, triangles, markers: Sequence[Marker]) -> SurfaceDistances:
+    """Surface distances on the reference mesh from every marker sample to every vertex (§5.1).
+
+    The sources are the markers' ``model_P`` in the order :func:`coordinate_systems` uses, so
+    the result fits ``warp_screen_points(..., distance="surface")`` for these vertices.
+    """
+    sources = coordinate_systems(markers).model_P
+    return surface_distances(points_world, triangles, sources)
+
+
+def warp_mesh_points(
+    points_world, camera: Camera, markers: Sequence[Marker], *, triangles=None,
+    distance: Distance = "world", surface_distances: SurfaceDistances | None = None, **options,
+) -> np.ndarray:
+    """Warp a mesh's vertices in the image plane, keeping each one's camera depth (paper §5).
+
+    Projects the undeformed vertices, warps their screen points with
+    :func:`warp_screen_points` (``options`` pass through: epsilon, f, ordinate_adjustment,
+    epsilon_adj, f_adj, method, reference_length) and puts each vertex back on the camera ray
+    through its warped point at its original depth.
+
+    Parameters
+    ----------
+    points_world : (V, 3)
+        The reference mesh's vertices in world space.
+    camera : Camera
+        The frame's camera.
+    markers : sequence of MarkerPairSamples and MarkerPointSamples
+    triangles : (T, 3) int, optional
+        Needed for ``distance="surface"`` unless ``surface_distances`` is given.
+    distance, surface_distances
+        As for :func:`warp_screen_points`.
+
+    Returns
+    -------
+    (V, 3) float64
+        The warped vertices in world space: same depths, screen positions warped.
+    """
+    points_world = np.asarray(points_world, dtype=np.float64)
+    if points_world.ndim != 2 or points_world.shape[1] != 3:
+        raise ValueError(f"points_world must have shape (V, 3), got {points_world.shape}")
+    if distance == "surface" and surface_distances is None:
+        if triangles is None:
+            raise ValueError("distance='surface' needs the mesh's triangles (or precomputed surface_distances)")
+        surface_distances = marker_surface_distances(points_world, triangles, markers)
+    xy, depth = camera.project(points_world)
+    q = warp_screen_points(xy, points_world, markers, distance=distance, surface_distances=surface_distances,
+                           **options)
+    return camera.unproject(q, depth)

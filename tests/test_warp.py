@@ -1,0 +1,383 @@
+"""The depth-preserving warp (paper §5, §6.1–6.4) and surface distances, against known answers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from celtex.nodes.camera import look_at_camera
+from celtex.nodes.surface_distance import surface_distances
+from celtex.nodes.warp import (
+    MarkerPairSamples,
+    MarkerPointSamples,
+    align_pair,
+    marker_surface_distances,
+    pair_samples_from_polylines,
+    warp_mesh_points,
+    warp_screen_points,
+)
+
+from warp_fixtures import (
+    BALL_EYE,
+    CARPET_EYE,
+    ball_camera,
+    ball_mesh,
+    bend,
+    carpet_camera,
+    carpet_curves,
+    carpet_mesh,
+    distance_to_polyline,
+    floor_camera,
+    floor_carpet,
+    floor_curves,
+    grid_surface,
+    hairpin,
+    hairpin_camera,
+    hairpin_curve,
+    marker_pair,
+    polyline_length,
+    sphere,
+    sphere_silhouette,
+    squash,
+)
+
+BALL_ST = dict(st_periodic=(True, False))
+
+
+@pytest.fixture(scope="module")
+def ball():
+    camera, mesh = ball_camera(), ball_mesh()
+    silhouette = sphere_silhouette(BALL_EYE)
+    drawing = squash(camera)
+    return camera, mesh, silhouette, drawing, [marker_pair(silhouette, camera, drawing, **BALL_ST)]
+
+
+@pytest.fixture(scope="module")
+def bent_carpet():
+    camera, mesh, curves = carpet_camera(), carpet_mesh(), carpet_curves()
+    drawing = lambda xy: bend(xy, camera)  # noqa: E731
+    return camera, mesh, curves, drawing, [marker_pair(c, camera, drawing) for c in curves]
+
+
+def identity(xy):
+    return xy
+
+
+# --- eqs. (1)–(4) -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_identity_drawing_moves_no_vertex(method):
+    for camera, mesh, curves, st in [(ball_camera(), ball_mesh(), [sphere_silhouette(BALL_EYE)], BALL_ST),
+                                     (carpet_camera(), carpet_mesh(), carpet_curves(), {})]:
+        pairs = [marker_pair(c, camera, identity, **st) for c in curves]
+        xy, _ = camera.project(mesh.points)
+        q = warp_screen_points(xy, mesh.points, pairs, method=method)
+        assert np.abs(q - xy).max() < 1e-6
+
+
+def _interpolation_error(curves, camera, drawing, pairs, diagonal, **options):
+    """Per curve: distances of its warped dense points to its drawing marker / that marker's length."""
+    errors = []
+    for curve in curves:
+        xy, _ = camera.project(curve.P)
+        q = warp_screen_points(xy, curve.P, pairs, reference_length=diagonal, **options)
+        d = distance_to_polyline(q, drawing(xy), curve.closed) / polyline_length(drawing(xy), curve.closed)
+        if not curve.closed:  # away from the last 3 % of each end
+            trim = int(0.03 * len(d))
+            d = d[trim:len(d) - trim]
+        errors.append(d)
+    return errors
+
+
+@pytest.mark.parametrize("adjust", [False, True])
+def test_warped_ball_silhouette_lies_on_squashed_drawing(ball, adjust):
+    camera, mesh, silhouette, drawing, pairs = ball
+    (error,) = _interpolation_error([silhouette], camera, drawing, pairs, mesh.diagonal, ordinate_adjustment=adjust)
+    # measured: mean 0.034 % / 0.026 %, max 0.052 % / 0.047 % (without / with §6.4)
+    assert error.mean() < 1e-3 and error.max() < 5e-3
+    # the squash moves the silhouette by up to 25 % of the radius: it is not trivially met
+    xy, _ = camera.project(silhouette.P)
+    moved = distance_to_polyline(xy, drawing(xy), True) / polyline_length(drawing(xy), True)
+    assert moved.mean() > 20 * error.mean()
+
+
+@pytest.mark.parametrize("adjust", [False, True])
+def test_warped_carpet_markers_lie_on_bent_drawing(bent_carpet, adjust):
+    camera, mesh, curves, drawing, pairs = bent_carpet
+    errors = _interpolation_error(curves, camera, drawing, pairs, mesh.diagonal, ordinate_adjustment=adjust)
+    for curve, error in zip(curves, errors):
+        # measured: mean at most 0.037 %, max at most 0.09 % of the drawing marker's length
+        assert error.mean() < 1e-3, curve.name
+        assert error.max() < 5e-3, curve.name
+    xy, _ = camera.project(curves[0].P)
+    assert np.abs(drawing(xy) - xy).max() > 15.0  # the bend moves the border by > 15 px
+
+
+def test_depth_is_preserved_and_screen_points_are_warped(ball):
+    camera, mesh, _, _, pairs = ball
+    warped = warp_mesh_points(mesh.points, camera, pairs)
+    xy, depth = camera.project(mesh.points)
+    warped_xy, warped_depth = camera.project(warped)
+    np.testing.assert_allclose(warped_depth, depth, rtol=1e-6)
+    expected = warp_screen_points(xy, mesh.points, pairs)
+    assert np.abs(warped_xy - expected).max() < 1e-6 * camera.width
+    assert np.abs(warped_xy - xy).max() > 20.0
+
+
+def _similarity(scale, angle, shift):
+    rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    return lambda xy: scale * xy @ rotation.T + shift
+
+
+@pytest.mark.parametrize("distance", ["world", "screen"])
+def test_warp_commutes_with_screen_similarity(bent_carpet, distance):
+    camera, mesh, curves, drawing, pairs = bent_carpet
+    xy, _ = camera.project(mesh.points)
+    q = warp_screen_points(xy, mesh.points, pairs, distance=distance)
+    similarity = _similarity(1.7, 0.6, np.array([-130.0, 45.0]))
+    moved_pairs = []
+    for c in curves:
+        model_xy, _ = camera.project(c.P)
+        moved_pairs.append(pair_samples_from_polylines(c.name, similarity(model_xy), c.P, c.st,
+                                                       similarity(drawing(model_xy)), samples=256))
+    q_moved = warp_screen_points(similarity(xy), mesh.points, moved_pairs, distance=distance)
+    extent = np.linalg.norm(np.ptp(similarity(q), axis=0))
+    assert np.abs(q_moved - similarity(q)).max() < 1e-6 * extent
+    assert np.abs(q - xy).max() > 10.0
+
+
+@pytest.mark.parametrize("distance", ["world", "surface"])
+def test_warp_is_independent_of_model_units(distance):
+    """Scaling model and camera by 100 (m -> cm) scales the warped mesh by 100, nothing else."""
+    mesh = ball_mesh(24, 12)
+    results = []
+    for k in (1.0, 100.0):
+        camera = look_at_camera(np.multiply(BALL_EYE, k), (0, 0, 0), vertical_fov_deg=30.0, width=640, height=480)
+        silhouette = sphere_silhouette(np.multiply(BALL_EYE, k), radius=k)
+        pairs = [marker_pair(silhouette, camera, squash(camera), samples=128, **BALL_ST)]
+        results.append(warp_mesh_points(mesh.points * k, camera, pairs, distance=distance,
+                                        triangles=mesh.triangles) / k)
+    np.testing.assert_allclose(results[1], results[0], rtol=0, atol=1e-6 * mesh.diagonal)
+
+
+def test_3d_distance_keeps_markers_close_on_screen_apart():
+    """Figure 6: a sheet folded so that marker A (front) and B (back) are 9 px apart on screen
+    but far apart on the model. B's drawing moves 20 px; points near A barely follow under
+    world or surface distance, and do follow under the traditional 2-D distance."""
+    camera = hairpin_camera()
+    mesh = grid_surface(hairpin, 20, 222)
+    a, b = hairpin_curve("A", 0.2, back=False), hairpin_curve("B", 0.3, back=True)
+    pairs = [marker_pair(a, camera, identity, samples=128),
+             marker_pair(b, camera, lambda xy: xy + [0.0, 20.0], samples=128)]
+    xy, _ = camera.project(mesh.points)
+    near_a = (mesh.points[:, 2] == 0.0) & (mesh.points[:, 1] > 0.2) & (mesh.points[:, 1] < 0.3) \
+        & (np.abs(mesh.points[:, 0]) < 0.5)
+    assert near_a.sum() >= 20
+    moved = {}
+    for distance in ("world", "surface", "screen"):
+        warped = warp_mesh_points(mesh.points, camera, pairs, distance=distance, triangles=mesh.triangles)
+        moved[distance] = np.linalg.norm(camera.project(warped)[0] - xy, axis=1)[near_a]
+    assert moved["world"].max() < 1.0
+    assert moved["surface"].max() < 0.1
+    assert np.median(moved["screen"]) > 5.0
+
+
+def _flipped_front_triangles(camera, mesh, warped, eye, *, min_angle_deg):
+    """Triangles facing the camera by more than ``min_angle_deg`` whose screen orientation the
+    warp reverses: (how many face it, how many of those flip)."""
+    tri, p = mesh.triangles, mesh.points
+    normal = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
+    view = np.asarray(eye) - p[tri].mean(axis=1)
+    norms = np.linalg.norm(normal, axis=1) * np.linalg.norm(view, axis=1)
+    facing = np.einsum("ij,ij->i", normal, view) > np.sin(np.radians(min_angle_deg)) * norms
+
+    def signed_area(xy):
+        e1, e2 = xy[tri[:, 1]] - xy[tri[:, 0]], xy[tri[:, 2]] - xy[tri[:, 0]]
+        return e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+
+    before, after = signed_area(camera.project(p)[0]), signed_area(camera.project(warped)[0])
+    return int(facing.sum()), int(np.sum(facing & (np.sign(before) != np.sign(after))))
+
+
+@pytest.mark.parametrize("adjust", [False, True])
+def test_no_front_facing_triangle_flips(ball, bent_carpet, adjust):
+    """The warp keeps every triangle that faces the camera by more than 1° the right way round.
+
+    Triangles within 1° of edge-on, straddling the silhouette at sub-pixel size, may fold:
+    the warp is a function of the 3-D point, and near a silhouette points that are close on
+    screen lie at different places on the model (measured: 1 to 14 such triangles here).
+    """
+    for (camera, mesh, _, _, pairs), eye in [(ball, BALL_EYE), (bent_carpet, CARPET_EYE)]:
+        warped = warp_mesh_points(mesh.points, camera, pairs, ordinate_adjustment=adjust)
+        front, flips = _flipped_front_triangles(camera, mesh, warped, eye, min_angle_deg=1.0)
+        assert front > 500 and flips == 0
+
+
+@pytest.mark.parametrize("distance", ["world", "surface", "screen"])
+def test_fast_path_matches_reference(ball, distance):
+    camera, mesh, _, _, pairs = ball
+    xy, _ = camera.project(mesh.points)
+    surface = marker_surface_distances(mesh.points, mesh.triangles, pairs) if distance == "surface" else None
+    q = {m: warp_screen_points(xy, mesh.points, pairs, distance=distance, surface_distances=surface, method=m)
+         for m in ("fast", "reference")}
+    extent = np.linalg.norm(np.ptp(q["reference"], axis=0))
+    assert np.abs(q["fast"] - q["reference"]).max() < 1e-6 * extent
+
+
+def test_fast_path_matches_reference_on_six_pairs(bent_carpet):
+    camera, mesh, _, _, pairs = bent_carpet
+    xy, _ = camera.project(mesh.points)
+    q = {m: warp_screen_points(xy, mesh.points, pairs, method=m) for m in ("fast", "reference")}
+    extent = np.linalg.norm(np.ptp(q["reference"], axis=0))
+    assert np.abs(q["fast"] - q["reference"]).max() < 1e-6 * extent
+
+
+# --- §6.3 marker points -----------------------------------------------------------------------
+
+def test_marker_points_alone_translate_and_pull_their_point():
+    camera, mesh = ball_camera(), ball_mesh(24, 12)
+    xy, _ = camera.project(mesh.points)
+    shift = np.array([12.0, -7.0])
+    points = [MarkerPointSamples(name=f"pin {i}", model_xy=xy[i], model_P=mesh.points[i], drawing_xy=xy[i] + shift)
+              for i in (30, 200)]
+    for method in ("fast", "reference"):
+        q = warp_screen_points(xy, mesh.points, points, method=method)
+        assert np.abs(q - (xy + shift)).max() < 1e-6 * np.linalg.norm(xy, axis=1).max()
+    # with a curve pair: the pinned vertex lands (almost) where its marker point says
+    pair = marker_pair(sphere_silhouette(BALL_EYE), camera, squash(camera), samples=128, **BALL_ST)
+    pin = MarkerPointSamples(name="pin", model_xy=xy[150], model_P=mesh.points[150], drawing_xy=xy[150] + shift)
+    q_pinned = warp_screen_points(xy, mesh.points, [pair, pin])
+    q_free = warp_screen_points(xy, mesh.points, [pair])
+    assert np.linalg.norm(q_pinned[150] - (xy[150] + shift)) < 0.05 * np.linalg.norm(q_free[150] - (xy[150] + shift))
+
+
+# --- §6.4 ordinate direction adjustment -------------------------------------------------------
+
+def _angle(a, b):
+    cos = np.abs(np.einsum("ij,ij->i", a, b)) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return np.degrees(np.arccos(np.clip(cos, 0, 1)))
+
+
+def test_ordinate_adjustment_bends_isoparameter_lines_like_the_drawing():
+    """Figure 9: the drawn front edge sags, so that it meets the (unchanged) right side at 85°
+    where the model's projection has 73°. Isoparameter lines v = 0.04 .. 0.2 near it should
+    meet the side at about the drawn angle too, as the front edge does (§6.4)."""
+    camera = floor_camera()
+    curves = floor_curves()
+    front = camera.project(curves[0].P)[0]
+    width = np.ptp(front[:, 0])
+
+    def sag(xy):
+        out = xy.copy()
+        along = (xy[:, 0] - front[:, 0].min()) / width
+        on_front = np.abs(xy[:, 1] - np.interp(xy[:, 0], front[:, 0], front[:, 1])) < 1e-6
+        out[:, 1] += np.where(on_front, 0.07 * width * np.sin(np.pi * np.clip(along, 0, 1)), 0.0)
+        return out
+
+    pairs = [marker_pair(c, camera, sag, samples=256) for c in curves]
+    d_front = pairs[0].drawing_tangent
+    d_side = pairs[1].drawing_tangent
+    drawn = _angle(d_front[-1:], d_side[:1])[0]          # corner v = 0, u = 1
+    modelled = _angle(pairs[0].model_tangent[-1:], pairs[1].model_tangent[:1])[0]
+    assert abs(drawn - modelled) > 10.0
+    v = np.linspace(0.04, 0.2, 9)
+    du = 0.01
+    corner_errors = {}
+    for adjust in (False, True):
+        st = np.concatenate([np.stack([np.ones_like(v), v], 1), np.stack([np.full_like(v, 1 - du), v], 1)])
+        P = floor_carpet(st[:, 0], st[:, 1])
+        q = warp_screen_points(camera.project(P)[0], P, pairs, ordinate_adjustment=adjust,
+                               reference_length=float(np.linalg.norm([2.0, 1.5])))
+        iso = q[: len(v)] - q[len(v):]
+        side = np.tile(d_side[:1], (len(v), 1))
+        corner_errors[adjust] = np.abs(_angle(iso, side) - drawn)
+    # measured: off the drawn angle by 9.1° .. 11.8° without, 0.9° .. 3.7° with adjustment
+    assert np.all(corner_errors[True] < 0.5 * corner_errors[False])
+    assert corner_errors[True].mean() < 3.0
+
+
+# --- pairing ----------------------------------------------------------------------------------
+
+def test_align_pair_recovers_orientation_and_phase(ball):
+    camera, _, silhouette, drawing, (reference,) = ball
+    xy, _ = camera.project(silhouette.P)
+    spacing = polyline_length(drawing(xy), True) / len(reference.drawing_xy)
+    for scrambled in (np.roll(drawing(xy)[::-1], 700, axis=0), np.roll(drawing(xy), -333, axis=0)):
+        pair = pair_samples_from_polylines("silhouette", xy, silhouette.P, silhouette.st, scrambled,
+                                           closed=True, **BALL_ST)
+        assert np.linalg.norm(pair.drawing_xy - reference.drawing_xy, axis=1).max() < spacing
+        assert np.all(np.einsum("ij,ij->i", pair.drawing_tangent, reference.drawing_tangent) > 0)
+    curve = carpet_curves()[2]
+    camera = carpet_camera()
+    xy, _ = camera.project(curve.P)
+    forward = pair_samples_from_polylines("edge", xy, curve.P, curve.st, bend(xy, camera), align=False)
+    backward = align_pair(pair_samples_from_polylines("edge", xy, curve.P, curve.st, bend(xy, camera)[::-1],
+                                                      align=False))
+    np.testing.assert_allclose(backward.drawing_xy, forward.drawing_xy, atol=1e-9)
+    np.testing.assert_allclose(backward.drawing_tangent, forward.drawing_tangent, atol=1e-9)
+
+
+# --- surface distance -------------------------------------------------------------------------
+
+def test_surface_distance_matches_great_circles():
+    mesh = grid_surface(sphere, 96, 48)
+    rng = np.random.default_rng(7)
+    sources = rng.normal(size=(12, 3))
+    sources /= np.linalg.norm(sources, axis=1, keepdims=True)
+    result = surface_distances(mesh.points, mesh.triangles, sources)
+    targets = mesh.points / np.linalg.norm(mesh.points, axis=1, keepdims=True)
+    exact = np.arccos(np.clip(sources @ targets.T, -1, 1))
+    far = exact > 0.3
+    relative = (result.to_vertices[far] - exact[far]) / exact[far]
+    # measured: mean 0.35 %, 99th percentile 1.7 %, worst 2.4 %; mesh edges only: 7 %, 33 %
+    assert np.abs(relative).mean() < 0.01
+    assert np.percentile(np.abs(relative), 99) < 0.03
+    exact_between = np.arccos(np.clip(sources @ sources.T, -1, 1))
+    np.testing.assert_allclose(result.between_sources, exact_between, rtol=0.03, atol=1e-6)
+    edges_only = surface_distances(mesh.points, mesh.triangles, sources, radius=1.0)
+    assert np.abs((edges_only.to_vertices[far] - exact[far]) / exact[far]).mean() > 0.05
+
+
+# --- bad input --------------------------------------------------------------------------------
+
+def _polylines():
+    curve = carpet_curves()[2]
+    xy, _ = carpet_camera().project(curve.P)
+    return curve, xy
+
+
+def test_bad_markers_raise_clear_errors():
+    curve, xy = _polylines()
+    with pytest.raises(ValueError, match=r"'edge'.*drawing.*1 point.*at least two"):
+        pair_samples_from_polylines("edge", xy, curve.P, curve.st, xy[:1])
+    bad = xy.copy()
+    bad[5, 1] = np.nan
+    with pytest.raises(ValueError, match=r"'edge'.*drawing.*NaN"):
+        pair_samples_from_polylines("edge", xy, curve.P, curve.st, bad)
+    with pytest.raises(ValueError, match=r"'edge'.*drawing.*zero length"):
+        pair_samples_from_polylines("edge", xy, curve.P, curve.st, np.tile(xy[:1], (10, 1)))
+    for weight in (0.0, -1.0, np.nan):
+        with pytest.raises(ValueError, match=r"'edge'.*weight"):
+            pair_samples_from_polylines("edge", xy, curve.P, curve.st, xy, weight=weight)
+    good = pair_samples_from_polylines("edge", xy, curve.P, curve.st, xy, samples=16)
+    with pytest.raises(ValueError, match=r"'edge'.*at least two"):
+        MarkerPairSamples(**{**good.__dict__, "drawing_xy": good.drawing_xy[:1]})
+    with pytest.raises(ValueError, match=r"'edge'.*model_P.*shape"):
+        MarkerPairSamples(**{**good.__dict__, "model_P": good.model_P[:, :2]})
+    with pytest.raises(ValueError, match=r"'pin'.*weight"):
+        MarkerPointSamples(name="pin", model_xy=(1, 2), model_P=(0, 0, 0), drawing_xy=(1, 2), weight=0)
+
+
+def test_bad_warp_inputs_raise_clear_errors():
+    curve, xy = _polylines()
+    pair = pair_samples_from_polylines("edge", xy, curve.P, curve.st, xy, samples=16)
+    with pytest.raises(ValueError, match="surface_distances"):
+        warp_screen_points(xy, curve.P, [pair], distance="surface")
+    with pytest.raises(ValueError, match="at least one marker"):
+        warp_screen_points(xy, curve.P, [])
+    bad = curve.P.copy()
+    bad[3, 0] = np.inf
+    with pytest.raises(ValueError, match="p_world.*NaN or infinite"):
+        warp_screen_points(xy, bad, [pair])
+    with pytest.raises(ValueError, match="distance"):
+        warp_screen_points(xy, curve.P, [pair], distance="manhattan")
