@@ -102,9 +102,10 @@ class TriMesh:
     def source_points(self) -> np.ndarray:
         """The original mesh's points (n_source_points, 3), gathered back from the split vertices.
 
-        Seam copies of a point hold the same position, so any copy will do; the warp moves
-        copies identically, so writing its result through this gives the over of the
-        original ``points`` attribute.
+        Seam copies of a point hold the same position, so any copy will do. A warp that
+        moves points as a function of their position (§5) moves the copies alike, so
+        ``dataclasses.replace(mesh, points=warped).source_points()`` is the over of the
+        original ``points`` attribute (were copies to differ, one of them would win).
         """
         out = np.zeros((self.n_source_points, 3))
         out[self.source_point] = self.points
@@ -162,6 +163,8 @@ def mesh_from_usd(prim, time, *, st_primvar: str = "st") -> TriMesh:
         raise MeshError(
             f"{path}: faceVertexCounts sum to {counts.sum()} but there are {len(indices)} faceVertexIndices"
         )
+    if not len(counts):
+        raise MeshError(f"{path}: mesh has no faces")
     if np.any(counts < 3):
         raise MeshError(f"{path}: {np.count_nonzero(counts < 3)} faces have fewer than 3 vertices")
     if indices.size and (indices.min() < 0 or indices.max() >= len(points)):
@@ -202,7 +205,10 @@ def mesh_from_usd(prim, time, *, st_primvar: str = "st") -> TriMesh:
     keep_face = np.ones(len(counts), dtype=bool)
     holes = geom.GetHoleIndicesAttr().Get(tc)
     if holes is not None and len(holes):
-        keep_face[np.asarray(holes, dtype=np.int64)] = False
+        holes = np.asarray(holes, dtype=np.int64)
+        if holes.min() < 0 or holes.max() >= len(counts):
+            raise MeshError(f"{path}: holeIndices reach outside the {len(counts)} faces")
+        keep_face[holes] = False
 
     # One vertex per distinct (point, st) pair; np.unique sorts by point index first.
     keys = np.column_stack([indices.astype(np.float64), corner_st])
@@ -239,10 +245,10 @@ def _local_to_world(geom, tc) -> np.ndarray:
 
 def _fan_triangulate(counts: np.ndarray, corner_vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Fan-triangulate polygons: face corners (c0, ck, ck+1) for k = 1 .. n-2."""
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    starts = np.cumsum(counts) - counts
     n_tris = counts - 2
     tri_face = np.repeat(np.arange(len(counts)), n_tris)
-    first_tri = np.concatenate([[0], np.cumsum(n_tris)[:-1]])
+    first_tri = np.cumsum(n_tris) - n_tris
     k = np.arange(int(n_tris.sum())) - np.repeat(first_tri, n_tris) + 1
     base = starts[tri_face]
     corners = np.stack([base, base + k, base + k + 1], axis=1)

@@ -177,3 +177,20 @@ def test_bad_meshes_are_refused_with_a_reason():
     )
     with pytest.raises(MeshError, match="/Bad: primvars:st has 2 values, vertex interpolation needs 3"):
         mesh_from_usd(stage.GetPrimAtPath("/Bad"), 0.0)
+
+
+def test_holes_are_dropped_and_a_faceless_mesh_is_refused():
+    stage = Usd.Stage.CreateInMemory()
+    geom = make_stage_mesh(stage, "/M")
+    geom.CreateHoleIndicesAttr([0])
+    mesh = mesh_from_usd(stage.GetPrimAtPath("/M"), 0.0)
+    assert np.array_equal(mesh.face_index, [1, 1, 1])  # only the pentagon's fan is left
+    geom.CreateHoleIndicesAttr([2])
+    with pytest.raises(MeshError, match="/M: holeIndices reach outside the 2 faces"):
+        mesh_from_usd(stage.GetPrimAtPath("/M"), 0.0)
+    empty = UsdGeom.Mesh.Define(stage, "/Empty")
+    empty.CreatePointsAttr([])
+    empty.CreateFaceVertexCountsAttr([])
+    empty.CreateFaceVertexIndicesAttr([])
+    with pytest.raises(MeshError, match="/Empty: mesh has no faces"):
+        mesh_from_usd(stage.GetPrimAtPath("/Empty"), 0.0)

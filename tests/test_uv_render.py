@@ -215,3 +215,16 @@ def test_uv_orientation_matches_the_texture_coordinate_test(testdata):
             col = np.clip((image["u"][p] * 512).astype(int), 0, 511)
             my_dark.append(template_dark[row, col].mean())
         assert np.argmax(shot_dark) == np.argmax(my_dark) == k - 1, (names[k - 1], shot_dark, my_dark)
+
+
+def test_a_missing_egl_says_which_packages_to_install(monkeypatch):
+    import moderngl
+
+    from celtex.nodes.gl import GLUnavailableError, gl_context
+
+    def no_egl(*args, **kwargs):
+        raise Exception("libEGL.so.1: cannot open shared object file")  # what glcontext raises
+
+    monkeypatch.setattr(moderngl, "create_context", no_egl)
+    with pytest.raises(GLUnavailableError, match="libEGL.so.1.*apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libgl1"):
+        gl_context.__wrapped__()  # the uncached body: the process's real context is untouched
