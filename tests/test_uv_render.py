@@ -87,8 +87,8 @@ def test_uv_matches_the_ray_sphere_hit(sphere_view):
     # away from grazing incidence and from the u seam (where either side is right)
     good = (cosine > 0.3) & (np.abs(u - 0.5) < 0.49)
     assert good.sum() > 10000
-    assert np.abs(rendered_u[good] - u[good]).max() < 2e-4
-    assert np.abs(rendered_v[good] - v[good]).max() < 2e-4
+    assert np.abs(rendered_u[good] - u[good]).max() < 1e-4  # measured 2.2e-5
+    assert np.abs(rendered_v[good] - v[good]).max() < 1e-4
     # the ray meets the inscribed triangle behind the sphere by at most the chord sag
     # (< 4e-5 r for these triangles) over the incidence cosine, plus float32 rounding
     depth = -camera.to_camera_space(hit)[:, 2]
