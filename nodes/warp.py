@@ -163,8 +163,8 @@ class MarkerPointSamples:
 Marker = MarkerPairSamples | MarkerPointSamples
 
 
-def _polyline(name: str, what: str, points, cols: int, closed: bool) -> np.ndarray:
-    """A polyline as float64 (n, cols), at least two distinct points, closing point dropped."""
+def _polyline(name: str, what: str, points, cols: int) -> np.ndarray:
+    """A polyline as float64 (n, cols) with at least two points, all finite, or a ValueError."""
     points = np.asarray(points, dtype=np.float64)
     if points.ndim != 2 or points.shape[1] != cols:
         raise ValueError(f"marker {name!r}: the {what} polyline must have shape (n, {cols}), got {points.shape}")
@@ -172,17 +172,28 @@ def _polyline(name: str, what: str, points, cols: int, closed: bool) -> np.ndarr
         raise ValueError(f"marker {name!r}: the {what} polyline has {len(points)} point(s); a marker needs at least two")
     if not np.all(np.isfinite(points)):
         raise ValueError(f"marker {name!r}: the {what} polyline contains NaN or infinite values")
-    if closed and len(points) > 2 and np.array_equal(points[0], points[-1]):
-        points = points[:-1]
     return points
+
+
+def _close(xy: np.ndarray, *values: np.ndarray) -> list[np.ndarray]:
+    """A closed polyline's arrays with the closing point (a copy of the first) last, once."""
+    if len(xy) > 2 and np.array_equal(xy[0], xy[-1]):
+        xy, values = xy[:-1], [v[:-1] for v in values]
+    return [np.vstack([a, a[:1]]) for a in (xy, *values)]
+
+
+def _unwrap(st: np.ndarray, st_periodic: tuple[bool, bool]) -> np.ndarray:
+    """st made continuous along a polyline in the directions that wrap at 1."""
+    st = st.copy()
+    for axis in np.flatnonzero(st_periodic):
+        st[:, axis] = np.unwrap(st[:, axis], period=1.0)
+    return st
 
 
 def _arc_resample(xy: np.ndarray, values: Sequence[np.ndarray], samples: int, closed: bool,
                   name: str, what: str) -> list[np.ndarray]:
-    """Resample ``values`` (arrays along the polyline ``xy``) uniformly in ``xy``'s arc length."""
-    if closed:
-        xy = np.vstack([xy, xy[:1]])
-        values = [np.vstack([v, v[:1]]) for v in values]
+    """Resample ``values`` (arrays along the polyline ``xy``, closing point included when
+    ``closed``) at ``samples`` points uniform in ``xy``'s arc length."""
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
     if arc[-1] <= 0.0:
         raise ValueError(f"marker {name!r}: the {what} marker has zero length")
@@ -191,11 +202,15 @@ def _arc_resample(xy: np.ndarray, values: Sequence[np.ndarray], samples: int, cl
             for v in values]
 
 
-def _derivative(values: np.ndarray, closed: bool) -> np.ndarray:
-    """d(values)/dk by central differences (periodic when closed, second order at open ends)."""
-    if closed:
-        return 0.5 * (np.roll(values, -1, axis=0) - np.roll(values, 1, axis=0))
-    return np.gradient(values, axis=0, edge_order=2 if len(values) > 2 else 1)
+def _derivative(values: np.ndarray, closed: bool, periodic=(False, False)) -> np.ndarray:
+    """d(values)/dk by central differences (periodic in k when closed, second order at open
+    ends); differences in ``periodic`` columns are taken modulo 1 (st across a seam)."""
+    if not closed:
+        return np.gradient(values, axis=0, edge_order=2 if len(values) > 2 else 1)
+    step = np.roll(values, -1, axis=0) - np.roll(values, 1, axis=0)
+    for axis in np.flatnonzero(periodic):
+        step[:, axis] = (step[:, axis] + 0.5) % 1.0 - 0.5
+    return 0.5 * step
 
 
 def pair_samples_from_polylines(
@@ -228,8 +243,8 @@ def pair_samples_from_polylines(
         Orient (and for closed curves phase) the drawing marker to the model's with
         :func:`align_pair`.
     st_periodic : (bool, bool)
-        Whether u, v wrap at 1, so that st is unwrapped across the seam before interpolating
-        and differencing.
+        Whether u, v wrap at 1 (a uv-sphere's u): st is then interpolated and differenced
+        across the seam, and returned in [0, 1).
 
     Returns
     -------
@@ -237,27 +252,20 @@ def pair_samples_from_polylines(
     """
     if samples < 2:
         raise ValueError(f"marker {name!r}: samples must be at least 2, got {samples}")
-    model_xy = _polyline(name, "model", model_xy, 2, closed)
-    model_P = _polyline(name, "model 3-D", model_P, 3, False)
-    model_st = _polyline(name, "model st", model_st, 2, False)
-    drawing_xy = _polyline(name, "drawing", drawing_xy, 2, closed)
-    model_P, model_st = model_P[: len(model_xy)], model_st[: len(model_xy)]
+    model_xy = _polyline(name, "model", model_xy, 2)
+    model_P = _polyline(name, "model 3-D", model_P, 3)
+    model_st = _polyline(name, "model st", model_st, 2)
+    drawing_xy = _polyline(name, "drawing", drawing_xy, 2)
     if not len(model_P) == len(model_st) == len(model_xy):
-        raise ValueError(f"marker {name!r}: model_xy, model_P and model_st must have one row per model point")
-    st = model_st.copy()
-    for axis, periodic in enumerate(st_periodic):
-        if periodic:
-            st[:, axis] = np.unwrap(st[:, axis], period=1.0)
+        raise ValueError(f"marker {name!r}: model_xy, model_P and model_st must have one row per model point, "
+                         f"got {len(model_xy)}, {len(model_P)} and {len(model_st)}")
+    if closed:
+        model_xy, model_P, model_st = _close(model_xy, model_P, model_st)
+        (drawing_xy,) = _close(drawing_xy)
+    st = _unwrap(model_st, st_periodic)
     m_xy, m_P, m_st = _arc_resample(model_xy, [model_xy, model_P, st], samples, closed, name, "model")
-    st_tangent = _derivative(m_st, closed)
-    if closed and any(st_periodic):
-        # the closing step of a loop around a periodic direction jumps by one period
-        for axis, periodic in enumerate(st_periodic):
-            if periodic:
-                st_tangent[:, axis] = (st_tangent[:, axis] + 0.5) % 1.0 - 0.5
-    for axis, periodic in enumerate(st_periodic):
-        if periodic:
-            m_st[:, axis] %= 1.0
+    st_tangent = _derivative(m_st, closed, st_periodic)
+    m_st[:, list(np.flatnonzero(st_periodic))] %= 1.0
     (d_xy,) = _arc_resample(drawing_xy, [drawing_xy], samples, closed, name, "drawing")
     pair = MarkerPairSamples(
         name=name, model_xy=m_xy, model_tangent=_derivative(m_xy, closed), model_P=m_P, model_st=m_st,
@@ -333,17 +341,18 @@ def coordinate_systems(markers: Sequence[Marker]) -> CoordinateSystems:
     parts: dict[str, list[np.ndarray]] = {k: [] for k in CoordinateSystems.__dataclass_fields__}
     for marker in markers:
         if isinstance(marker, MarkerPairSamples):
-            model_x = _unit(marker.name, "model_tangent", marker.model_tangent)
-            drawing_x = _unit(marker.name, "drawing_tangent", marker.drawing_tangent)
             st_norm = np.linalg.norm(marker.model_st_tangent, axis=1, keepdims=True)
-            st_x = np.divide(marker.model_st_tangent, st_norm, out=np.zeros_like(marker.model_st_tangent), where=st_norm > 0)
-            rows = dict(model_xy=marker.model_xy, model_x=model_x, drawing_xy=marker.drawing_xy,
-                        drawing_x=drawing_x, model_P=marker.model_P, st_y=_perpendicular(st_x),
-                        quadrature=marker.weight * marker.quadrature)
+            st_x = np.divide(marker.model_st_tangent, st_norm, out=np.zeros_like(marker.model_st_tangent),
+                             where=st_norm > 0)
+            rows = dict(model_xy=marker.model_xy, model_x=_unit(marker.name, "model_tangent", marker.model_tangent),
+                        drawing_xy=marker.drawing_xy,
+                        drawing_x=_unit(marker.name, "drawing_tangent", marker.drawing_tangent),
+                        model_P=marker.model_P, st_y=_perpendicular(st_x), quadrature=marker.weight * marker.quadrature)
         elif isinstance(marker, MarkerPointSamples):
-            rows = dict(model_xy=marker.model_xy[None], model_x=marker.model_direction[None] / np.linalg.norm(marker.model_direction),
+            rows = dict(model_xy=marker.model_xy[None],
+                        model_x=_unit(marker.name, "model_direction", marker.model_direction[None]),
                         drawing_xy=marker.drawing_xy[None],
-                        drawing_x=marker.drawing_direction[None] / np.linalg.norm(marker.drawing_direction),
+                        drawing_x=_unit(marker.name, "drawing_direction", marker.drawing_direction[None]),
                         model_P=marker.model_P[None], st_y=np.zeros((1, 2)), quadrature=np.array([marker.weight]))
         else:
             raise TypeError(f"markers must be MarkerPairSamples or MarkerPointSamples, got {type(marker).__name__}")
@@ -352,6 +361,11 @@ def coordinate_systems(markers: Sequence[Marker]) -> CoordinateSystems:
         for key, value in rows.items():
             parts[key].append(value)
     return CoordinateSystems(**{k: np.concatenate(v) for k, v in parts.items()})
+
+
+def _complex(v: np.ndarray) -> np.ndarray:
+    """Plane vectors (K, 2) as complex numbers x + iy, so that rotations are products."""
+    return v[:, 0] + 1j * v[:, 1]
 
 
 def adjust_ordinates(systems: CoordinateSystems, between: np.ndarray, *, epsilon_adj: float = 1e-4,
@@ -392,11 +406,10 @@ def adjust_ordinates(systems: CoordinateSystems, between: np.ndarray, *, epsilon
     st_y = systems.st_y[idx]
     falloff = 1.0 / (epsilon_adj + between[np.ix_(idx, idx)] ** f_adj)
     c_adj = (1.0 - np.abs(st_y @ st_y.T)) * falloff
-    z = lambda v: v[:, 0] + 1j * v[:, 1]  # noqa: E731
-    rotation = z(systems.drawing_x[idx]) / z(systems.model_x[idx])
+    rotation = _complex(systems.drawing_x[idx]) / _complex(systems.model_x[idx])
     total = c_adj.sum(axis=1)
     mean_rotation = (c_adj @ rotation) / np.where(total > 0, total, 1.0)
-    turned = mean_rotation * z(systems.model_y[idx])
+    turned = mean_rotation * _complex(systems.model_y[idx])
     keep = (total > 1e-12 * falloff.sum(axis=1)) & (np.abs(turned) > 1e-9)
     drawing_y = systems.drawing_y.copy()
     adjusted = turned[keep] / np.abs(turned[keep])
@@ -554,14 +567,17 @@ def _affine_coefficients(systems: CoordinateSystems) -> tuple[np.ndarray, np.nda
     return coefficients.astype(np.float32), centre
 
 
-def marker_surface_distances(points_world, triangles, markers: Sequence[Marker]) -> SurfaceDistances:
+def marker_surface_distances(points_world, triangles, markers: Sequence[Marker], *,
+                             radius: float = 3.0) -> SurfaceDistances:
     """Surface distances on the reference mesh from every marker sample to every vertex (§5.1).
 
     The sources are the markers' ``model_P`` in the order :func:`coordinate_systems` uses, so
     the result fits ``warp_screen_points(..., distance="surface")`` for these vertices.
+    ``radius`` is :func:`~celtex.nodes.surface_distance.surface_distances`'s chord radius in
+    mesh-edge lengths (3: 0.4 % mean error; 2: 1.7 %, about twice as fast).
     """
     sources = coordinate_systems(markers).model_P
-    return surface_distances(points_world, triangles, sources)
+    return surface_distances(points_world, triangles, sources, radius=radius)
 
 
 def warp_mesh_points(

@@ -38,6 +38,7 @@ from warp_fixtures import (
     polyline_length,
     sphere,
     sphere_silhouette,
+    sphere_st,
     squash,
 )
 
@@ -315,6 +316,21 @@ def test_align_pair_recovers_orientation_and_phase(ball):
                                                       align=False))
     np.testing.assert_allclose(backward.drawing_xy, forward.drawing_xy, atol=1e-9)
     np.testing.assert_allclose(backward.drawing_tangent, forward.drawing_tangent, atol=1e-9)
+
+
+def test_st_is_sampled_across_the_u_seam():
+    """Seen from above, the ball's silhouette winds once round in u: its st samples and st
+    tangents must stay right across the seam (u wraps from 1 to 0)."""
+    eye = (0.0, 6.0, 0.5)
+    camera = look_at_camera(eye, (0, 0, 0), up=(0, 0, -1), vertical_fov_deg=30.0, width=640, height=480)
+    silhouette = sphere_silhouette(eye)
+    pair = marker_pair(silhouette, camera, identity, samples=200, **BALL_ST)
+    du = (pair.model_st - sphere_st(pair.model_P) + 0.5) % 1.0 - 0.5
+    assert np.abs(du).max() < 1e-4
+    direction = pair.model_st_tangent / np.linalg.norm(pair.model_st_tangent, axis=1, keepdims=True)
+    turn = np.einsum("ij,ij->i", direction, np.roll(direction, -1, axis=0))
+    assert turn.min() > np.cos(np.radians(5.0))   # the st direction turns smoothly, seam included
+    assert np.ptp(pair.model_st[:, 0]) > 0.9       # it does go round
 
 
 # --- surface distance -------------------------------------------------------------------------

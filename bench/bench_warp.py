@@ -1,0 +1,94 @@
+"""Speed of the warp (paper §5.3) and accuracy and speed of surface distances, on one core.
+
+Prints vertex-samples per second (vertices x samples x pairs / seconds) of the reference
+(float64) and fast (float32) paths of ``warp_screen_points`` on the bent carpet with six
+pairs of 256 samples, at 5k, 20k and 80k vertices; then the surface-distance graph's error
+against great-circle distances on a uv-sphere and its time per source.
+
+Run: ``.venv/bin/python bench/bench_warp.py``. Figures are printed, never asserted.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"  # one core, before numpy loads its BLAS
+
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+from celtex.nodes.surface_distance import surface_distances  # noqa: E402
+from celtex.nodes.warp import warp_screen_points  # noqa: E402
+from warp_fixtures import bend, carpet, carpet_camera, carpet_curves, grid_surface, marker_pair, sphere  # noqa: E402
+
+
+def best_of(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def warp_speed() -> None:
+    camera = carpet_camera()
+    pairs = [marker_pair(c, camera, lambda xy: bend(xy, camera), samples=256) for c in carpet_curves()]
+    samples = sum(len(p.model_xy) for p in pairs)
+    print(f"warp_screen_points, bent carpet, {len(pairs)} pairs x 256 samples, world distance, §6.4 on")
+    print(f"{'vertices':>9} {'method':>10} {'seconds':>9} {'Mvertex-samples/s':>18} {'max |fast-ref| px':>18}")
+    for side in (70, 141, 282):                       # (side + 1)^2 ≈ 5k, 20k, 80k vertices
+        mesh = grid_surface(carpet, side, side)
+        xy, _ = camera.project(mesh.points)
+        results = {}
+        for method, repeats in (("reference", 1), ("fast", 3)):
+            q = []
+            seconds = best_of(lambda: q.append(warp_screen_points(xy, mesh.points, pairs, method=method)), repeats)
+            results[method] = q[-1]
+            rate = len(xy) * samples / seconds / 1e6
+            diff = np.abs(results[method] - results["reference"]).max()
+            print(f"{len(xy):>9} {method:>10} {seconds:>9.3f} {rate:>18.0f} {diff:>18.2e}")
+
+
+def surface_distance_quality() -> None:
+    print()
+    print("surface_distances on a uv-sphere against great circles (targets > 0.3 rad from 12 sources)")
+    print(f"{'vertices':>9} {'radius':>7} {'mean err':>9} {'p99 err':>8} {'max err':>8} {'ms/source':>10}")
+    rng = np.random.default_rng(7)
+    sources = rng.normal(size=(12, 3))
+    sources /= np.linalg.norm(sources, axis=1, keepdims=True)
+    for n_lon, n_lat in ((96, 48), (200, 100)):
+        mesh = grid_surface(sphere, n_lon, n_lat)
+        targets = mesh.points / np.linalg.norm(mesh.points, axis=1, keepdims=True)
+        exact = np.arccos(np.clip(sources @ targets.T, -1, 1))
+        far = exact > 0.3
+        for radius in (1.0, 2.0, 3.0, 4.0):
+            result = []
+            seconds = best_of(lambda: result.append(surface_distances(mesh.points, mesh.triangles, sources,
+                                                                      radius=radius)), 1)
+            rel = np.abs(result[-1].to_vertices[far] - exact[far]) / exact[far]
+            print(f"{len(mesh.points):>9} {radius:>7.1f} {rel.mean():>9.2%} {np.percentile(rel, 99):>8.2%} "
+                  f"{rel.max():>8.2%} {seconds / len(sources) * 1e3:>10.2f}")
+
+
+def surface_distance_per_frame() -> None:
+    camera = carpet_camera()
+    pairs = [marker_pair(c, camera, lambda xy: bend(xy, camera), samples=256) for c in carpet_curves()]
+    mesh = grid_surface(carpet, 141, 141)
+    sources = np.concatenate([p.model_P for p in pairs])
+    seconds = best_of(lambda: surface_distances(mesh.points, mesh.triangles, sources), 1)
+    print()
+    print(f"surface_distances for one frame: {len(mesh.points)} vertices, {len(sources)} marker samples: "
+          f"{seconds:.2f} s")
+
+
+if __name__ == "__main__":
+    warp_speed()
+    surface_distance_quality()
+    surface_distance_per_frame()
