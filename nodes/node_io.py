@@ -63,6 +63,7 @@ def open_layer_stage(path: Path):
 
 
 def shot_camera(ctx, prim_path: str) -> Camera:
+    """The shot camera at the frame, fitted to the shot's resolution."""
     prim = ctx.stage().GetPrimAtPath(prim_path)
     if not prim or prim.GetTypeName() != "Camera":
         raise BadInput(f"{prim_path} is not a UsdGeom.Camera")
@@ -70,13 +71,14 @@ def shot_camera(ctx, prim_path: str) -> Camera:
     return camera_from_usd(prim, ctx.frame, width, height)
 
 
-def shot_mesh(ctx, prim_path: str, stage=None) -> TriMesh:
+def shot_mesh(ctx, prim_path: str, *, stage=None, st_primvar: str = "st") -> TriMesh:
+    """The model mesh at the frame, from the shot stage (or ``stage``, e.g. with a warp over)."""
     stage = stage or ctx.stage()
     prim = stage.GetPrimAtPath(prim_path)
     if not prim:
         raise BadInput(f"model prim {prim_path} does not exist")
     try:
-        return mesh_from_usd(prim, ctx.frame)
+        return mesh_from_usd(prim, ctx.frame, st_primvar=st_primvar)
     except MeshError as exc:
         raise BadInput(str(exc), file=prim.GetPrimStack()[0].layer.realPath if prim.GetPrimStack() else None) from None
 

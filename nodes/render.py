@@ -21,9 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.errors import BadInput
 from celtex.nodes.camera import Camera
+from celtex.nodes.colour import to_scene_linear
 from celtex.nodes.gl import camera_space_points, check_target_size, gl_context, owned, projection_uniform, read_attachment
+from celtex.nodes.imageio import ImageReadError, read_image, write_exr
 from celtex.nodes.mesh import TriMesh
+from celtex.nodes.node_io import shot_camera, shot_mesh
 
 _VERTEX_SHADER = """
 #version 330
@@ -217,3 +222,61 @@ def render_textured(
 def _program():
     """The textured-render shader program, compiled once in the process's (cached) context."""
     return gl_context().program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
+
+
+def _read_texture(path: str, what: str) -> np.ndarray:
+    try:
+        return read_image(path).pixels
+    except ImageReadError as exc:
+        raise BadInput(f"cannot read the {what}: {exc.message}", file=path) from None
+
+
+def stage_with_warp(shot_stage, warp_layer_path):
+    """The shot stage with the warp's layer (an over of the model's points) on top."""
+    from pxr import Sdf, Usd
+
+    root = Sdf.Layer.CreateAnonymous(".usda")
+    root.subLayerPaths = [str(warp_layer_path), shot_stage.GetRootLayer().identifier]
+    return Usd.Stage.Open(root)
+
+
+class RenderNode(NodeType):
+    """Step (e): the warped model rendered with its texture (§3e), one node per layer (§7)."""
+
+    name = "render"
+    version = 1
+    doc = "Render the warped model with its texture (and matte), z-buffered and supersampled (§3e, §7)."
+    inputs = (Input("mesh", "usd", "the warped mesh layer from warp (an over of the model's points)"),)
+    params = (
+        Param("model", "prim", None, "the UsdGeom.Mesh the warp moved"),
+        Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
+        Param("st_primvar", "token", "st", "the mesh's texture-coordinate primvar", animatable=False),
+        Param("texture", "asset", "", "the texture image; st (0, 0) is its bottom-left corner"),
+        Param("texture_colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the texture's colour space"),
+        Param("matte", "asset", "", "optional matte image (first channel = opacity), the texture's size"),
+        Param("supersample", "int", 4, "s x s samples per pixel for antialiasing", range=(1, 16)),
+    )
+    outputs = (Output("beauty", "exr", "R, G, B, A premultiplied ACEScg and Z depth (schemas/files/render.md)"),)
+
+    def compute(self, ctx) -> None:
+        p = ctx.params
+        if not p["texture"]:
+            raise BadInput("inputs:texture names no image")
+        (warp_layer,) = ctx.inputs["mesh"]
+        mesh = shot_mesh(ctx, p["model"], stage=stage_with_warp(ctx.stage(), warp_layer), st_primvar=p["st_primvar"])
+        pixels = _read_texture(p["texture"], "texture")
+        if pixels.shape[2] not in (1, 3, 4):
+            raise BadInput(f"a texture has 1, 3 or 4 channels, this one {pixels.shape[2]}", file=p["texture"])
+        rgb = np.repeat(pixels[..., :1], 3, axis=2) if pixels.shape[2] == 1 else pixels[..., :3]
+        texture = to_scene_linear(rgb, p["texture_colourspace"])
+        if pixels.shape[2] == 4:
+            texture = np.concatenate([texture, pixels[..., 3:4]], axis=2)
+        matte = None
+        if p["matte"]:
+            matte = _read_texture(p["matte"], "matte")[..., 0]
+            if matte.shape != pixels.shape[:2]:
+                raise BadInput(f"the matte is {matte.shape[1]}x{matte.shape[0]}, the texture "
+                               f"{pixels.shape[1]}x{pixels.shape[0]}", file=p["matte"])
+        rgba, depth = render_textured([TexturedMesh(mesh, texture, matte)], shot_camera(ctx, p["camera"]),
+                                      supersample=p["supersample"])
+        write_exr(ctx.output("beauty"), np.concatenate([rgba, depth[..., None]], axis=2), ("R", "G", "B", "A", "Z"))

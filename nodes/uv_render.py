@@ -30,6 +30,7 @@ from contextlib import ExitStack
 
 import numpy as np
 
+from celtex.graph.declare import NodeType, Output, Param
 from celtex.nodes.camera import Camera
 from celtex.nodes.gl import (
     camera_space_points,
@@ -40,6 +41,7 @@ from celtex.nodes.gl import (
     read_attachment,
 )
 from celtex.nodes.mesh import TriMesh
+from celtex.nodes.node_io import PERIODIC_U, PERIODIC_V, shot_camera, shot_mesh, write_passes
 
 UV_PASSES = ("u", "v", "id", "Z", "P", "face")
 
@@ -183,3 +185,24 @@ def _rasterize(meshes: list[TriMesh], camera: Camera) -> tuple[np.ndarray, np.nd
 def _program():
     """The uv-image shader program, compiled once in the process's (cached) context."""
     return gl_context().program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
+
+
+class UvRenderNode(NodeType):
+    """The uv-image of the model seen by the shot camera at the frame (§4.1)."""
+
+    name = "uv_render"
+    version = 1
+    doc = "Rasterize the model with (u, v, id) as colours, plus depth Z, world position P and face index (§4.1)."
+    params = (
+        Param("model", "prim", None, "the UsdGeom.Mesh with primvars:st"),
+        Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
+        Param("st_primvar", "token", "st", "the mesh's texture-coordinate primvar", animatable=False),
+        Param("texture_id", "int", 1, "the model's texture id (0 is the background)", range=(1, None), animatable=False),
+    )
+    outputs = (Output("uv", "exr", "passes u, v, id, Z, P.x, P.y, P.z, face (schemas/files/uv_render.md)"),)
+
+    def compute(self, ctx) -> None:
+        mesh = shot_mesh(ctx, ctx.params["model"], st_primvar=ctx.params["st_primvar"])
+        camera = shot_camera(ctx, ctx.params["camera"])
+        passes = render_uv_image(mesh, camera, texture_id=ctx.params["texture_id"])
+        write_passes(ctx.output("uv"), passes, {PERIODIC_U: int(mesh.periodic_u), PERIODIC_V: int(mesh.periodic_v)})
