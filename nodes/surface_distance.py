@@ -16,10 +16,11 @@ Vertices closer than 1e-9 of the mesh's size (a uv seam split for st, a pole) ar
 first, so the graph is not cut along the seam.
 
 The heat method (Crane et al. 2013) was weighed and not built: it needs a cotangent
-Laplacian with boundary conditions for open sheets (the carpet), a time step to tune against
-the mesh, and two sparse solves per source; its errors are of the same order as the chord
-graph's, and it is smooth where dijkstra is exact near the source, which is where the
-contribution c(t) of eq. (3) is most sensitive.
+Laplacian with boundary conditions for open sheets (the carpet), a time step tuned to the
+mesh and two sparse solves per source, and it smooths the distance most near the source,
+where eq. (3)'s contribution is most sensitive; the chord graph is exact there, its error
+(measured above) is already small beside what a fall-off weight needs, and its cost is
+plain and predictable (dijkstra, one call per block of sources).
 """
 
 from __future__ import annotations

@@ -35,13 +35,14 @@ import numpy as np
 from scipy.spatial.distance import cdist
 
 from .camera import Camera
-from .surface_distance import SurfaceDistances, surface_distances
+from . import surface_distance
+from .surface_distance import SurfaceDistances
 
 Distance = Literal["world", "surface", "screen"]
 Method = Literal["fast", "reference"]
 
-#: Vertex-sample products per chunk: bounds the warp's working memory (about 4 bytes each on
-#: the fast path, about 50 on the reference path) whatever the vertex count.
+#: Vertex-sample products per chunk: bounds the warp's working memory (about 12 bytes each on
+#: the fast path, about 100 on the reference path) whatever the vertex count.
 CHUNK_ELEMENTS = 1 << 20
 
 
@@ -169,7 +170,8 @@ def _polyline(name: str, what: str, points, cols: int) -> np.ndarray:
     if points.ndim != 2 or points.shape[1] != cols:
         raise ValueError(f"marker {name!r}: the {what} polyline must have shape (n, {cols}), got {points.shape}")
     if len(points) < 2:
-        raise ValueError(f"marker {name!r}: the {what} polyline has {len(points)} point(s); a marker needs at least two")
+        raise ValueError(f"marker {name!r}: the {what} polyline has {len(points)} point(s); "
+                         "a marker needs at least two")
     if not np.all(np.isfinite(points)):
         raise ValueError(f"marker {name!r}: the {what} polyline contains NaN or infinite values")
     return points
@@ -461,6 +463,8 @@ def warp_screen_points(
     distance : {"world", "surface", "screen"}
         d(t): world-space distance on the reference mesh, distance along its surface
         (``surface_distances`` required), or the 2-D image distance of traditional warps.
+        Points that no marker sample reaches along the surface (a separate piece of the
+        mesh) are warped with world distance.
     surface_distances : SurfaceDistances, optional
         For ``distance="surface"``: ``to_vertices`` (K, N) from every marker sample (all
         markers' samples concatenated in order) to every point, ``between_sources`` (K, K);
@@ -519,9 +523,15 @@ def warp_screen_points(
     else:
         kernel = partial(_warp_chunk_reference, systems=systems, distance=distance, length=reference_length,
                          epsilon=epsilon, f=f)
-    for start in range(0, len(p_xy), chunk):
-        rows = slice(start, start + chunk)
-        q[rows] = kernel(p_xy[rows], p_world[rows], None if to_points is None else to_points[:, rows].T)
+    with np.errstate(invalid="ignore"):  # 0 / 0 only where no sample reaches: replaced below
+        for start in range(0, len(p_xy), chunk):
+            rows = slice(start, start + chunk)
+            q[rows] = kernel(p_xy[rows], p_world[rows], None if to_points is None else to_points[:, rows].T)
+    if to_points is not None:
+        # parts of the mesh that no marker sample reaches along the surface (a separate piece)
+        unreached = ~np.isfinite(to_points).any(axis=0)
+        if np.any(unreached):
+            q[unreached] = kernel(p_xy[unreached], p_world[unreached], None, distance="world")
     return q
 
 
@@ -577,7 +587,7 @@ def marker_surface_distances(points_world, triangles, markers: Sequence[Marker],
     mesh-edge lengths (3: 0.4 % mean error; 2: 1.7 %, about twice as fast).
     """
     sources = coordinate_systems(markers).model_P
-    return surface_distances(points_world, triangles, sources, radius=radius)
+    return surface_distance.surface_distances(points_world, triangles, sources, radius=radius)
 
 
 def warp_mesh_points(

@@ -123,6 +123,9 @@ def test_depth_is_preserved_and_screen_points_are_warped(ball):
     expected = warp_screen_points(xy, mesh.points, pairs)
     assert np.abs(warped_xy - expected).max() < 1e-6 * camera.width
     assert np.abs(warped_xy - xy).max() > 20.0
+    # the u seam's two copies of each point (u = 0 and u = 1) move together
+    seam_0, seam_1 = np.flatnonzero(mesh.st[:, 0] == 0.0), np.flatnonzero(mesh.st[:, 0] == 1.0)
+    assert np.abs(warped[seam_0] - warped[seam_1]).max() < 1e-9
 
 
 def _similarity(scale, angle, shift):
@@ -181,6 +184,22 @@ def test_3d_distance_keeps_markers_close_on_screen_apart():
     assert moved["world"].max() < 1.0
     assert moved["surface"].max() < 0.1
     assert np.median(moved["screen"]) > 5.0
+
+
+def test_surface_distance_falls_back_to_world_on_unreached_pieces():
+    """A second sheet that no marker touches has no surface path to the markers: it is warped
+    with world distance instead of ending up NaN."""
+    camera = hairpin_camera()
+    sheet = grid_surface(hairpin, 10, 60)
+    second = sheet.points + [3.0, 0.0, 0.0]
+    points = np.vstack([sheet.points, second])
+    triangles = np.vstack([sheet.triangles, sheet.triangles + len(sheet.points)])
+    pairs = [marker_pair(hairpin_curve("A", 0.2, back=False), camera, lambda xy: xy + [5.0, 0.0], samples=64)]
+    surface = warp_mesh_points(points, camera, pairs, distance="surface", triangles=triangles,
+                               reference_length=6.0)
+    world = warp_mesh_points(points, camera, pairs, reference_length=6.0)
+    assert np.all(np.isfinite(surface))
+    np.testing.assert_allclose(surface[len(sheet.points):], world[len(sheet.points):], atol=1e-9)
 
 
 def _flipped_front_triangles(camera, mesh, warped, eye, *, min_angle_deg):
