@@ -406,11 +406,17 @@ def adjust_ordinates(systems: CoordinateSystems, between: np.ndarray, *, epsilon
         return systems
     idx = np.flatnonzero(has_st)
     st_y = systems.st_y[idx]
-    falloff = 1.0 / (epsilon_adj + between[np.ix_(idx, idx)] ** f_adj)
-    c_adj = (1.0 - np.abs(st_y @ st_y.T)) * falloff
+    falloff = np.power(between if len(idx) == len(has_st) else between[np.ix_(idx, idx)], f_adj)
+    falloff += epsilon_adj
+    np.reciprocal(falloff, out=falloff)                                     # 1 / (ε' + d'^f')
+    c_adj = st_y @ st_y.T
+    np.abs(c_adj, out=c_adj)
+    np.subtract(1.0, c_adj, out=c_adj)
+    c_adj *= falloff                                                        # c'(s, t)
     rotation = _complex(systems.drawing_x[idx]) / _complex(systems.model_x[idx])
     total = c_adj.sum(axis=1)
-    mean_rotation = (c_adj @ rotation) / np.where(total > 0, total, 1.0)
+    sums = c_adj @ np.stack([rotation.real, rotation.imag], axis=1)
+    mean_rotation = (sums[:, 0] + 1j * sums[:, 1]) / np.where(total > 0, total, 1.0)
     turned = mean_rotation * _complex(systems.model_y[idx])
     keep = (total > 1e-12 * falloff.sum(axis=1)) & (np.abs(turned) > 1e-9)
     drawing_y = systems.drawing_y.copy()

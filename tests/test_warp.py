@@ -107,7 +107,8 @@ def test_warped_carpet_markers_lie_on_bent_drawing(bent_carpet, adjust):
     camera, mesh, curves, drawing, pairs = bent_carpet
     errors = _interpolation_error(curves, camera, drawing, pairs, mesh.diagonal, ordinate_adjustment=adjust)
     for curve, error in zip(curves, errors):
-        # measured: mean at most 0.037 %, max at most 0.09 % of the drawing marker's length
+        # measured, over the six markers: mean at most 0.057 % / 0.074 % (without / with §6.4),
+        # max at most 0.16 % / 0.18 % of the drawing marker's length
         assert error.mean() < 1e-3, curve.name
         assert error.max() < 5e-3, curve.name
     xy, _ = camera.project(curves[0].P)
@@ -181,6 +182,7 @@ def test_3d_distance_keeps_markers_close_on_screen_apart():
     for distance in ("world", "surface", "screen"):
         warped = warp_mesh_points(mesh.points, camera, pairs, distance=distance, triangles=mesh.triangles)
         moved[distance] = np.linalg.norm(camera.project(warped)[0] - xy, axis=1)[near_a]
+    # measured: world at most 0.45 px, surface 0.016 px, screen 12.3 px (median)
     assert moved["world"].max() < 1.0
     assert moved["surface"].max() < 0.1
     assert np.median(moved["screen"]) > 5.0
