@@ -336,12 +336,12 @@ class CoordinateSystems:
     quadrature: np.ndarray
 
 
-def coordinate_systems(markers: Sequence[Marker]) -> CoordinateSystems:
+def coordinate_systems(pairs: Sequence[Marker]) -> CoordinateSystems:
     """Build every marker's coordinate systems once (§5.1, §5.3), with perpendicular ordinates."""
-    if len(markers) == 0:
+    if len(pairs) == 0:
         raise ValueError("the warp needs at least one marker pair")
     parts: dict[str, list[np.ndarray]] = {k: [] for k in CoordinateSystems.__dataclass_fields__}
-    for marker in markers:
+    for marker in pairs:
         if isinstance(marker, MarkerPairSamples):
             st_norm = np.linalg.norm(marker.model_st_tangent, axis=1, keepdims=True)
             st_x = np.divide(marker.model_st_tangent, st_norm, out=np.zeros_like(marker.model_st_tangent),
@@ -357,7 +357,7 @@ def coordinate_systems(markers: Sequence[Marker]) -> CoordinateSystems:
                         drawing_x=_unit(marker.name, "drawing_direction", marker.drawing_direction[None]),
                         model_P=marker.model_P[None], st_y=np.zeros((1, 2)), quadrature=np.array([marker.weight]))
         else:
-            raise TypeError(f"markers must be MarkerPairSamples or MarkerPointSamples, got {type(marker).__name__}")
+            raise TypeError(f"pairs must be MarkerPairSamples or MarkerPointSamples, got {type(marker).__name__}")
         rows["model_y"] = _perpendicular(rows["model_x"])
         rows["drawing_y"] = _perpendicular(rows["drawing_x"])
         for key, value in rows.items():
@@ -448,7 +448,7 @@ def _diagonal(points: np.ndarray) -> float:
 
 
 def warp_screen_points(
-    p_xy, p_world, markers: Sequence[Marker], *, epsilon: float = 1e-4, f: float = 2.5,
+    p_xy, p_world, pairs: Sequence[Marker], *, epsilon: float = 1e-4, f: float = 2.5,
     distance: Distance = "world", surface_distances: SurfaceDistances | None = None,
     reference_length: float | None = None, ordinate_adjustment: bool = True,
     epsilon_adj: float = 1e-4, f_adj: float = 2.5, method: Method = "fast",
@@ -461,8 +461,8 @@ def warp_screen_points(
         The points' image-space positions (the projected vertices).
     p_world : (N, 3)
         The 3-D points under them on the undeformed reference mesh (world space).
-    markers : sequence of MarkerPairSamples and MarkerPointSamples
-        The marker pairs (and marker points), with weights w_i.
+    pairs : sequence of MarkerPairSamples and MarkerPointSamples
+        The marker pairs (and §6.3 marker points), with weights w_i.
     epsilon, f : float
         ε and f of eq. (3), for distances relative to ``reference_length`` (§6.1: ε = 1e-4,
         f between 2 and 3).
@@ -499,7 +499,7 @@ def warp_screen_points(
         raise ValueError(f"distance must be 'world', 'surface' or 'screen', got {distance!r}")
     if method not in ("fast", "reference"):
         raise ValueError(f"method must be 'fast' or 'reference', got {method!r}")
-    systems = coordinate_systems(markers)
+    systems = coordinate_systems(pairs)
     K = len(systems.quadrature)
     if reference_length is None:
         reference_length = _diagonal(p_xy if distance == "screen" else p_world)
@@ -583,7 +583,7 @@ def _affine_coefficients(systems: CoordinateSystems) -> tuple[np.ndarray, np.nda
     return coefficients.astype(np.float32), centre
 
 
-def marker_surface_distances(points_world, triangles, markers: Sequence[Marker], *,
+def marker_surface_distances(points_world, triangles, pairs: Sequence[Marker], *,
                              radius: float = 3.0) -> SurfaceDistances:
     """Surface distances on the reference mesh from every marker sample to every vertex (§5.1).
 
@@ -592,12 +592,12 @@ def marker_surface_distances(points_world, triangles, markers: Sequence[Marker],
     ``radius`` is :func:`~celtex.nodes.surface_distance.surface_distances`'s chord radius in
     mesh-edge lengths (3: 0.4 % mean error; 2: 1.7 %, about twice as fast).
     """
-    sources = coordinate_systems(markers).model_P
+    sources = coordinate_systems(pairs).model_P
     return surface_distance.surface_distances(points_world, triangles, sources, radius=radius)
 
 
 def warp_mesh_points(
-    points_world, camera: Camera, markers: Sequence[Marker], *, triangles=None,
+    points_world, camera: Camera, pairs: Sequence[Marker], *, triangles=None,
     distance: Distance = "world", surface_distances: SurfaceDistances | None = None, **options,
 ) -> np.ndarray:
     """Warp a mesh's vertices in the image plane, keeping each one's camera depth (paper §5).
@@ -613,7 +613,7 @@ def warp_mesh_points(
         The reference mesh's vertices in world space.
     camera : Camera
         The frame's camera.
-    markers : sequence of MarkerPairSamples and MarkerPointSamples
+    pairs : sequence of MarkerPairSamples and MarkerPointSamples
     triangles : (T, 3) int, optional
         Needed for ``distance="surface"`` unless ``surface_distances`` is given.
     distance, surface_distances
@@ -630,8 +630,8 @@ def warp_mesh_points(
     if distance == "surface" and surface_distances is None:
         if triangles is None:
             raise ValueError("distance='surface' needs the mesh's triangles (or precomputed surface_distances)")
-        surface_distances = marker_surface_distances(points_world, triangles, markers)
+        surface_distances = marker_surface_distances(points_world, triangles, pairs)
     xy, depth = camera.project(points_world)
-    q = warp_screen_points(xy, points_world, markers, distance=distance, surface_distances=surface_distances,
+    q = warp_screen_points(xy, points_world, pairs, distance=distance, surface_distances=surface_distances,
                            **options)
     return camera.unproject(q, depth)
