@@ -58,10 +58,11 @@ def warp_speed() -> None:
 
 def surface_distance_quality() -> None:
     print()
-    print("surface_distances on a uv-sphere against great circles (targets > 0.3 rad from 12 sources)")
+    print("surface_distances on a uv-sphere against great circles (48 random sources, targets > 0.3 rad);")
+    print("time per source includes building the graph once")
     print(f"{'vertices':>9} {'radius':>7} {'mean err':>9} {'p99 err':>8} {'max err':>8} {'ms/source':>10}")
     rng = np.random.default_rng(7)
-    sources = rng.normal(size=(12, 3))
+    sources = rng.normal(size=(48, 3))
     sources /= np.linalg.norm(sources, axis=1, keepdims=True)
     for n_lon, n_lat in ((96, 48), (200, 100)):
         mesh = grid_surface(sphere, n_lon, n_lat)

@@ -27,7 +27,7 @@ Image space follows DESIGN.md: pixels, origin top-left, x right, y down.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from typing import Literal, Sequence
 
@@ -46,12 +46,11 @@ Method = Literal["fast", "reference"]
 CHUNK_ELEMENTS = 1 << 20
 
 
-def _as_array(name: str, what: str, value, shape: tuple) -> np.ndarray:
-    """``value`` as float64 of ``shape`` (``None`` entries free), finite, or a ValueError."""
+def _as_array(name: str, what: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    """``value`` as float64 of exactly ``shape``, all finite, or a ValueError naming the marker."""
     array = np.asarray(value, dtype=np.float64)
-    if array.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, array.shape)):
-        want = "(" + ", ".join("S" if s is None else str(s) for s in shape) + ")"
-        raise ValueError(f"marker {name!r}: {what} must have shape {want}, got {array.shape}")
+    if array.shape != shape:
+        raise ValueError(f"marker {name!r}: {what} must have shape {shape}, got {array.shape}")
     if not np.all(np.isfinite(array)):
         raise ValueError(f"marker {name!r}: {what} contains NaN or infinite values")
     return array
@@ -82,7 +81,7 @@ class MarkerPairSamples:
     name : str
         The pair's name, for error messages.
     model_xy, model_tangent : (S, 2)
-        M_i(t) in image-space pixels and its tangent (any length; normalised here).
+        M_i(t) in image-space pixels and its tangent (any length; normalised where used).
     model_P : (S, 3)
         The 3-D point under M_i(t) on the undeformed reference mesh (world space).
     model_st, model_st_tangent : (S, 2)
@@ -307,11 +306,7 @@ def align_pair(pair: MarkerPairSamples) -> MarkerPairSamples:
     else:
         costs = [np.sum(np.abs(m - dz) ** 2) for dz in (d, d[::-1])]
         xy, tangent = candidates[int(np.argmin(costs))]
-    return MarkerPairSamples(
-        name=pair.name, model_xy=pair.model_xy, model_tangent=pair.model_tangent, model_P=pair.model_P,
-        model_st=pair.model_st, model_st_tangent=pair.model_st_tangent, drawing_xy=np.ascontiguousarray(xy),
-        drawing_tangent=np.ascontiguousarray(tangent), weight=pair.weight, closed=pair.closed,
-    )
+    return replace(pair, drawing_xy=np.ascontiguousarray(xy), drawing_tangent=np.ascontiguousarray(tangent))
 
 
 @dataclass(frozen=True)
@@ -422,7 +417,7 @@ def adjust_ordinates(systems: CoordinateSystems, between: np.ndarray, *, epsilon
     drawing_y = systems.drawing_y.copy()
     adjusted = turned[keep] / np.abs(turned[keep])
     drawing_y[idx[keep]] = np.stack([adjusted.real, adjusted.imag], axis=1)
-    return CoordinateSystems(**{**systems.__dict__, "drawing_y": drawing_y})
+    return replace(systems, drawing_y=drawing_y)
 
 
 def _check_points(p_xy, p_world) -> tuple[np.ndarray, np.ndarray]:
