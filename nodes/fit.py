@@ -31,7 +31,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import uniform_filter1d
+from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 
 from celtex.nodes import bspline
 from celtex.nodes.curves import DRAWING, Chain, MarkerCurve
@@ -41,6 +41,12 @@ from celtex.nodes.curves import DRAWING, Chain, MarkerCurve
 #: curve through their middle is ~0.7 px from some of them; 1 px leaves ~0.3 px for the
 #: spline's own approximation error, which is about what the warp can tell apart.
 DEFAULT_MAX_ERROR = 1.0
+
+#: The companions' approximation error allowed, as a fraction of ``max_error`` (RMS along the curve).
+COMPANION_ERROR_FRACTION = 0.15
+
+#: Gaussian sigma, in chain points, of the smoothing of a chain's st and P before fitting.
+COMPANION_SMOOTHING = 2.0
 
 _SMOOTHING_WINDOW = 5
 _REGULARIZATION = 1e-6
@@ -60,6 +66,8 @@ class SplineFit:
     companions : the (K, D) control values of each companion, in the order given.
     t : (N,) the data points' (corrected) parameters.
     max_error, rms_error : deviation (pixels) of the data from the curve at ``t``.
+    companion_errors : per companion, its RMS change along the curve (pixels) when refitted
+        with twice the control points: what this count fails to represent.
     closed : whether the spline is periodic.
     """
 
@@ -68,6 +76,7 @@ class SplineFit:
     t: np.ndarray
     max_error: float
     rms_error: float
+    companion_errors: tuple[float, ...]
     closed: bool
 
 
@@ -131,10 +140,10 @@ def _fit_count(pts: np.ndarray, t0: np.ndarray, n_ctrl: int, closed: bool):
         deriv = bspline.evaluate(ctrl, t, closed=closed, derivative=1)
         speed2 = np.maximum(np.einsum("ij,ij->i", deriv, deriv), 1e-12)
         t = t + np.einsum("ij,ij->i", residual, deriv) / speed2
-        if closed:
-            t = np.mod(t, 1.0)
-        else:
-            t = np.clip(t, 0.0, 1.0)
+        # clipped, not wrapped, on a closed curve too: a lifted companion (st winding round
+        # a periodic direction) belongs to its point's lap of the loop
+        t = np.clip(t, 0.0, 1.0)
+        if not closed:
             t[0], t[-1] = 0.0, 1.0
     residual = np.linalg.norm(pts - design @ ctrl, axis=1)
     return ctrl, t, design, float(residual.max()), float(np.sqrt(np.mean(residual**2)))
@@ -151,6 +160,31 @@ def _fit_companions(design, t, n_ctrl, closed, comps, wraps) -> tuple[np.ndarray
     return tuple(fitted)
 
 
+def _companion_refinement(ctrl_xy, t, closed, n_ctrl, values, wrap, fitted) -> float:
+    """RMS change along the curve, in image pixels, of a companion refitted with twice the control points.
+
+    A companion's data are sampled at pixel centres that zig-zag with the staircase, so its
+    residual mostly measures that jitter. How much the fitted companion *moves* when the
+    count is doubled (same parameters) measures what the count fails to represent. The
+    change, projected on the companion's own tangent, is a parameter shift ``dt``; times the
+    image curve's speed it is how many pixels along the marker the companion's surface point
+    would move. Change across the companion's tangent is not counted: at a limb it is the
+    depth direction, to which the image is blind.
+    """
+    shift = wrap if closed else None
+    finer_count = 2 * n_ctrl
+    design = bspline.design_matrix(t, finer_count, closed=closed)
+    finer = _fit_companions(design, t, finer_count, closed, [values], [wrap])[0]
+    coarse_values = bspline.evaluate(fitted, t, closed=closed, shift=shift)
+    finer_values = bspline.evaluate(finer, t, closed=closed, shift=shift)
+    speed = bspline.evaluate(finer, t, closed=closed, shift=shift, derivative=1)
+    speed2 = np.einsum("ij,ij->i", speed, speed)
+    floor = 1e-12 * max(float(np.median(speed2)), 1e-300)
+    dt = np.einsum("ij,ij->i", coarse_values - finer_values, speed) / np.maximum(speed2, floor)
+    image_speed = np.linalg.norm(bspline.evaluate(ctrl_xy, t, closed=closed, derivative=1), axis=1)
+    return float(np.sqrt(np.mean((dt * image_speed) ** 2)))
+
+
 def _prepare_all(points, closed, companions):
     pts = _prepare(points, closed)
     comps = [np.asarray(c, dtype=np.float64) for c in companions]
@@ -162,15 +196,21 @@ def _prepare_all(points, closed, companions):
     return pts, comps
 
 
+def _fit_all(pts, t0, n_ctrl, closed, comps, wraps) -> SplineFit:
+    ctrl, t, design, err_max, err_rms = _fit_count(pts, t0, n_ctrl, closed)
+    fitted = _fit_companions(design, t, n_ctrl, closed, comps, wraps)
+    along = tuple(_companion_refinement(ctrl, t, closed, n_ctrl, v, w, c) for c, v, w in zip(fitted, comps, wraps))
+    return SplineFit(ctrl=ctrl, companions=fitted, t=t, max_error=err_max, rms_error=err_rms,
+                     companion_errors=along, closed=closed)
+
+
 def fit_fixed(points, n_control: int, *, closed: bool = False, companions=(), companion_wraps=None) -> SplineFit:
     """Least-squares fit with exactly ``n_control`` control points (see :func:`fit_points`)."""
     pts, comps = _prepare_all(points, closed, companions)
     if n_control < bspline.min_control_points(closed=closed):
         raise ValueError(f"need at least {bspline.min_control_points(closed=closed)} control points, got {n_control}")
-    ctrl, t, design, err_max, err_rms = _fit_count(pts, _initial_parameters(pts, closed), n_control, closed)
-    wraps = companion_wraps if companion_wraps is not None else [None] * len(comps)
-    return SplineFit(ctrl=ctrl, companions=_fit_companions(design, t, n_control, closed, comps, wraps),
-                     t=t, max_error=err_max, rms_error=err_rms, closed=closed)
+    wraps = list(companion_wraps) if companion_wraps is not None else [None] * len(comps)
+    return _fit_all(pts, _initial_parameters(pts, closed), n_control, closed, comps, wraps)
 
 
 def fit_points(
@@ -184,6 +224,13 @@ def fit_points(
 ) -> SplineFit:
     """Fit a uniform cubic B-spline to an (N, 2) pixel chain with as few control points as possible.
 
+    The count is the smallest found (growing by half, then bisecting) for which the image
+    curve is within ``max_error`` px of every data point *and* each companion moves by at
+    most ``COMPANION_ERROR_FRACTION * max_error`` px RMS along the curve when refitted with
+    twice the control points (:attr:`SplineFit.companion_errors`). A model marker's surface points must
+    follow the image curve too, and on a sphere's limb near a pole, where u turns fast,
+    they need several times more control points than the image curve does.
+
     Parameters
     ----------
     points : (N, 2) image-space points in walking order (a closed chain without its first
@@ -194,43 +241,51 @@ def fit_points(
     companion_wraps : for a closed fit, per companion the (D,) growth over one loop (the
         winding of a lifted periodic parameter), or None for none.
     max_control_points : the search limit (default: half the number of points, at least
-        the minimum); :class:`FitError` if even that many cannot meet ``max_error``.
+        the minimum); :class:`FitError` if even that many cannot meet the bounds.
     """
     if not max_error > 0:
         raise ValueError(f"max_error must be a positive number of pixels, got {max_error}")
     pts, comps = _prepare_all(points, closed, companions)
+    wraps = list(companion_wraps) if companion_wraps is not None else [None] * len(comps)
     t0 = _initial_parameters(pts, closed)
     k_min = bspline.min_control_points(closed=closed)
     k_max = max(k_min, max_control_points or len(pts) // 2)
-
-    results: dict[int, tuple] = {}
-
-    def attempt(k: int):
+    results: dict[int, SplineFit] = {}
+    def meets(k: int) -> bool:
         if k not in results:
-            results[k] = _fit_count(pts, t0, k, closed)
-        return results[k]
+            results[k] = _fit_all(pts, t0, k, closed, comps, wraps)
+        fit = results[k]
+        return fit.max_error <= max_error and all(
+            e <= max_error * COMPANION_ERROR_FRACTION for e in fit.companion_errors)
 
-    # grow geometrically until the error holds, then bisect between the last miss and the hit
+    # grow geometrically until the bounds hold, then bisect between the last miss and the hit.
+    # If the image curve holds but a companion's error stops falling as the count grows, the
+    # companion has reached its data's noise (finer fits start following the jitter): the
+    # previous count is taken as the hit.
     low, k = k_min - 1, k_min
-    while attempt(k)[3] > max_error:
+    while not meets(k):
+        previous = results.get(low)
+        fit = results[k]
+        if (previous is not None and previous.max_error <= max_error and fit.max_error <= max_error
+                and all(e > 0.9 * p for e, p in zip(fit.companion_errors, previous.companion_errors))):
+            k = low
+            low = max((c for c in results if c < k), default=k_min - 1)
+            break
         if k >= k_max:
             raise FitError(
                 f"cannot fit {len(pts)} points within {max_error} px with up to {k_max} control points "
-                f"(largest deviation {attempt(k)[3]:.3g} px)"
+                f"(largest deviation {fit.max_error:.3g} px, companions along the curve "
+                f"{[round(e, 3) for e in fit.companion_errors]} px rms)"
             )
         low, k = k, min(k_max, max(k + 1, int(np.ceil(k * 1.5))))
     high = k
     while high - low > 1:
         mid = (low + high) // 2
-        if attempt(mid)[3] <= max_error:
+        if meets(mid):
             high = mid
         else:
             low = mid
-    ctrl, t, design, err_max, err_rms = attempt(high)
-
-    wraps = companion_wraps if companion_wraps is not None else [None] * len(comps)
-    return SplineFit(ctrl=ctrl, companions=_fit_companions(design, t, high, closed, comps, wraps),
-                     t=t, max_error=err_max, rms_error=err_rms, closed=closed)
+    return results[high]
 
 
 def unwrap_periodic(st: np.ndarray, periodic: tuple[bool, bool], *, closed: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -255,6 +310,16 @@ def unwrap_periodic(st: np.ndarray, periodic: tuple[bool, bool], *, closed: bool
     return lifted, winding
 
 
+def _smooth_along_chain(values: np.ndarray, *, closed: bool, winding=None) -> np.ndarray:
+    """Gaussian smoothing along a chain; a closed chain wraps round (its winding drift removed first)."""
+    n = len(values)
+    if n < 5:
+        return values
+    drift = np.outer(np.arange(n) / n, winding) if closed and winding is not None else 0.0
+    smooth = gaussian_filter1d(values - drift, COMPANION_SMOOTHING, axis=0, mode="wrap" if closed else "nearest")
+    return smooth + drift
+
+
 def fit_chain(
     chain: Chain,
     *,
@@ -265,11 +330,16 @@ def fit_chain(
 
     ``periodic`` says which of the model's parameter directions (u, v) are periodic; those
     are unwrapped along the chain so that a marker crossing the seam stays continuous.
+    The companions are first smoothed along the chain (a Gaussian of
+    :data:`COMPANION_SMOOTHING` points): they are sampled at pixel centres that zig-zag
+    with the staircase, and near a limb or a pole that jitter is large in parameter space.
     """
     lifted, winding = unwrap_periodic(chain.st, periodic, closed=chain.closed)
+    st = _smooth_along_chain(lifted, closed=chain.closed, winding=winding)
+    P = _smooth_along_chain(chain.P, closed=chain.closed)
     fit = fit_points(
         chain.xy, closed=chain.closed, max_error=max_error,
-        companions=(lifted, chain.P), companion_wraps=(winding, None),
+        companions=(st, P), companion_wraps=(winding, None),
     )
     st_ctrl, p_ctrl = fit.companions
     return MarkerCurve(

@@ -18,13 +18,10 @@ Every boundary between two 4-neighbouring pixels is classified at once, vectoriz
    gets a confidence (below), the silhouette ``1 - max(border confidences)``, and the highest
    wins. A periodic direction has no borders.
 
-Border confidence (the paper's "u at p1 very near 0 and u at p2 large"): the parameter
-``d1`` of p1 measured from the extremum is compared with ``g``, the parameter step per pixel
-across the boundary (from p1 and its neighbour on the far side from p2). A pixel centre
-lies half a pixel inside a border, so at a border ``d1 ≈ g / 2``:
-``near = clip(2 - d1 / (g + tolerance / 2), 0, 1)``. The farther pixel must be background,
-another model, or at least ``tolerance`` further from the extremum:
-``far = 1`` or ``clip((d2 - d1) / tolerance, 0, 1)``. Confidence = ``near * far``.
+Border confidence (the paper's "u at p1 very near 0 and u at p2 large"): how many pixels
+p1's centre lies from the iso-line u = 0 (etc.), from p1's parameter and its gradient, and
+how much that gradient crosses the boundary; the farther pixel must be background, another
+model, or further from the extremum (see ``_border_confidence``).
 
 Chains are then the connected components of edges of one type and one id, linked head to
 tail at pixel corners where the closer pixels' colours agree within ``link_tolerance``, and
@@ -54,7 +51,8 @@ DEFAULT_LINK_TOLERANCE = 0.25
 #: surface points exceeds this many times the 3-D step to the next pixel (see ``_boundaries``).
 DEFAULT_GAP_RATIO = 3.0
 
-_SILHOUETTE_CODE = MODEL_LABELS.index(SILHOUETTE)
+#: Edges either side of an edge whose confidences choose its type (see ``_smoothed_types``).
+TYPE_WINDOW = 2
 _N_TYPES = len(MODEL_LABELS)
 
 
@@ -87,6 +85,14 @@ def _param_distance(a: np.ndarray, b: np.ndarray, periodic: bool) -> np.ndarray:
         d = np.mod(d, 1.0)
         d = np.minimum(d, 1.0 - d)
     return d
+
+
+def _periodic_lerp(a: np.ndarray, b: np.ndarray, weight: np.ndarray, periodic: bool) -> np.ndarray:
+    """``a + weight * (b - a)`` for parameter values; the shorter way round (into [0, 1)) when periodic."""
+    d = b - a
+    if not periodic:
+        return a + weight * d
+    return np.mod(a + weight * (d - np.round(d)), 1.0)
 
 
 def _beyond(pixel: np.ndarray, other: np.ndarray, H: int, W: int) -> tuple[np.ndarray, np.ndarray]:
@@ -140,20 +146,67 @@ def _boundaries(cov, ids, u, v, P, tolerance, periodic, gap_ratio):
     return a[keep], b[keep], ax[keep]
 
 
-def _border_confidence(p1, p2, inner, same_inner, uf, vf, covered2_same, tolerance, periodic):
-    """Confidence (E, 4) of each border kind u0, u1, v0, v1 for edges with closer pixel p1."""
+def _gradient(values, p1, neighbours, ok, W) -> np.ndarray:
+    """Per-pixel gradient (E, 2) = (d/dcol, d/drow) of ``values`` at pixels ``p1``.
+
+    ``neighbours`` / ``ok`` hold the left, right, up and down neighbours and whether each is
+    on the same smooth surface; central differences where both sides are, one-sided where
+    one is, NaN where none is.
+    """
+    grads = []
+    for lo, hi in ((0, 1), (2, 3)):
+        has_lo, has_hi = ok[lo], ok[hi]
+        x1 = values[p1]
+        d_lo = np.where(has_lo, x1 - values[neighbours[lo]], 0.0)
+        d_hi = np.where(has_hi, values[neighbours[hi]] - x1, 0.0)
+        count = has_lo.astype(float) + has_hi
+        with np.errstate(invalid="ignore", divide="ignore"):
+            grads.append(np.where(count > 0, (d_lo + d_hi) / count, np.nan))
+    return np.stack(grads, axis=1)
+
+
+def _border_confidence(p1, p2, same_surface, values_uv, covered2_same, tolerance, periodic, borders, shape):
+    """Confidence (E, 4) of each border kind u0, u1, v0, v1 for edges with closer pixel p1.
+
+    A border of kind k is the iso-line x = extremum of the parameter x (u or v). Its image
+    distance from p1's centre is ``dist = |x1 - extremum| / |grad x|`` pixels (the gradient
+    from p1's neighbours on the same surface); a border passes between p1's and p2's
+    centres, so ``near = clip(2 - dist, 0, 1)``. To tell the two borders of a corner pixel
+    apart, the confidence is weighted by how much the gradient crosses the boundary,
+    ``0.6 + 0.4 |grad x . n| / |grad x|`` (n: the unit step from p1 to p2), which keeps the
+    risers of a slanted border's staircase (crossed sideways) above the silhouette's
+    ``1 - max``. The farther pixel must be background, another model, or at least
+    ``tolerance`` further from the extremum than p1. Without usable neighbours the gradient
+    is taken as ``tolerance`` per pixel.
+    """
+    H, W = shape
+    r1, c1 = np.divmod(p1, W)
+    r2, c2 = np.divmod(p2, W)
+    normal = np.stack([c2 - c1, r2 - r1], axis=1).astype(np.float64)
+    neighbours, ok = [], []
+    for dr, dc in ((0, -1), (0, 1), (-1, 0), (1, 0)):
+        rn, cn = r1 + dr, c1 + dc
+        inside = (rn >= 0) & (rn < H) & (cn >= 0) & (cn < W)
+        index = np.where(inside, rn * W + cn, p1)
+        neighbours.append(index)
+        ok.append(inside & same_surface(p1, index))
     conf = np.zeros((len(p1), 4))
-    for axis, values in enumerate((uf, vf)):
+    for axis, values in enumerate(values_uv):
         if periodic[axis]:
             continue
-        x1 = values[p1]
-        step = np.where(same_inner, np.abs(values[p1] - values[inner]), 0.0)
-        x2 = values[p2]
+        grad = _gradient(values, p1, neighbours, ok, W)
+        magnitude = np.hypot(grad[:, 0], grad[:, 1])
+        usable = np.isfinite(magnitude) & (magnitude > 0)
+        magnitude = np.where(usable, magnitude, tolerance)
+        crossing = np.where(usable, np.abs(np.einsum("ij,ij->i", np.nan_to_num(grad), normal)) / magnitude, 1.0)
+        x1, x2 = values[p1], values[p2]
         for side, extremum in enumerate((0.0, 1.0)):
+            if BORDER_LABELS[2 * axis + side] not in borders:
+                continue
             d1 = np.abs(x1 - extremum)
-            near = np.clip(2.0 - d1 / (step + tolerance / 2.0), 0.0, 1.0)
+            near = np.clip(2.0 - d1 / magnitude, 0.0, 1.0)
             far = np.where(covered2_same, np.clip((np.abs(x2 - extremum) - d1) / tolerance, 0.0, 1.0), 1.0)
-            conf[:, 2 * axis + side] = near * far
+            conf[:, 2 * axis + side] = near * far * (0.6 + 0.4 * crossing)
     return conf
 
 
@@ -163,6 +216,7 @@ def classify(
     periodic: tuple[bool, bool] = (False, False),
     tolerance: float = DEFAULT_TOLERANCE,
     gap_ratio: float = DEFAULT_GAP_RATIO,
+    borders: tuple[str, ...] = BORDER_LABELS,
 ) -> dict[str, np.ndarray]:
     """CLASSIFY (§4.1): the directed, typed edges of the discontinuity graph of a uv-image.
 
@@ -173,6 +227,9 @@ def classify(
     """
     if not tolerance > 0:
         raise ValueError(f"tolerance must be positive, got {tolerance}")
+    unknown = set(borders) - set(BORDER_LABELS)
+    if unknown:
+        raise ValueError(f"unknown border kinds {sorted(unknown)}; they are {BORDER_LABELS}")
     H, W = _check_uv_image(uv_image)
     u = np.asarray(uv_image["u"], dtype=np.float64)
     v = np.asarray(uv_image["v"], dtype=np.float64)
@@ -201,13 +258,13 @@ def classify(
     tail = np.where(forward, start, end)
     head = np.where(forward, end, start)
 
-    # the pixel beyond p1, away from p2, for the parameter step across the boundary
-    inner, inside = _beyond(p1, p2, H, W)
-    same_inner = inside & (idf[inner] == idf[p1]) & (
-        _param_distance(uf[inner], uf[p1], periodic[0]) <= tolerance) & (
-        _param_distance(vf[inner], vf[p1], periodic[1]) <= tolerance)
+    def same_surface(a_pix, b_pix):
+        return (idf[a_pix] == idf[b_pix]) & covf[b_pix] & (
+            _param_distance(uf[a_pix], uf[b_pix], periodic[0]) <= tolerance) & (
+            _param_distance(vf[a_pix], vf[b_pix], periodic[1]) <= tolerance)
+
     covered2_same = covf[p2] & (idf[p2] == idf[p1])
-    border = _border_confidence(p1, p2, inner, same_inner, uf, vf, covered2_same, tolerance, periodic)
+    border = _border_confidence(p1, p2, same_surface, (uf, vf), covered2_same, tolerance, periodic, borders, (H, W))
     confidence = np.concatenate([1.0 - border.max(axis=1, initial=0.0)[:, None], border], axis=1)
     return {
         "tail": tail, "head": head, "p1": p1, "p2": p2,
@@ -215,10 +272,9 @@ def classify(
     }
 
 
-def _successors(edges, ids_flat, uf, vf, link_tolerance, periodic) -> np.ndarray:
-    """For each edge the next edge of its chain (or -1): one in, one out of its class at the corner."""
+def _successors(edges, cls, uf, vf, link_tolerance, periodic) -> np.ndarray:
+    """For each edge the next edge of its class (or -1): one in and one out of the class at the corner."""
     n = len(edges["tail"])
-    cls = edges["type"].astype(np.int64) + _N_TYPES * ids_flat[edges["p1"]]
     n_cls = int(cls.max()) + 1 if n else 1
     out_key = edges["tail"] * n_cls + cls
     in_key = edges["head"] * n_cls + cls
@@ -240,6 +296,28 @@ def _successors(edges, ids_flat, uf, vf, link_tolerance, periodic) -> np.ndarray
         _param_distance(vf[p_src], vf[p_dst], periodic[1]) <= link_tolerance)
     succ[src[agree]] = cand[agree]
     return succ
+
+
+def _smoothed_types(confidence: np.ndarray, contour: np.ndarray) -> np.ndarray:
+    """Edge types from confidences summed over a window of edges along the contour.
+
+    ``contour`` links each edge to the next one of the same model whatever its type. A
+    pixel at a corner of the parameter domain is near two extrema at once, and the few
+    edges round it would otherwise flip between the two border kinds and make chains of
+    their own; summed over ``2 * TYPE_WINDOW + 1`` edges they join the run beside them.
+    """
+    n = len(contour)
+    pred = np.full(n, -1, dtype=np.int64)
+    has = contour >= 0
+    pred[contour[has]] = np.nonzero(has)[0]
+    padded = np.vstack([confidence, np.zeros((1, confidence.shape[1]))])  # index -1: no neighbour
+    total = confidence.copy()
+    for step in (contour, pred):
+        current = np.arange(n)
+        for _ in range(TYPE_WINDOW):
+            current = np.where(current >= 0, step[np.maximum(current, 0)], -1)
+            total += padded[current]
+    return np.argmax(total, axis=1)
 
 
 def _walk(succ: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -281,6 +359,7 @@ def find_chains(
     tolerance: float = DEFAULT_TOLERANCE,
     link_tolerance: float = DEFAULT_LINK_TOLERANCE,
     gap_ratio: float = DEFAULT_GAP_RATIO,
+    borders: tuple[str, ...] = BORDER_LABELS,
 ) -> list[Chain]:
     """Visible silhouette and border chains of a uv-image (§4.1).
 
@@ -294,17 +373,21 @@ def find_chains(
     tolerance : colour tolerance for a discontinuity (see :data:`DEFAULT_TOLERANCE`).
     link_tolerance : colour tolerance for linking consecutive edges into one chain.
     gap_ratio : see :data:`DEFAULT_GAP_RATIO`.
+    borders : the border kinds the model has. A sphere's v = 0 and v = 1 are its poles,
+        points rather than borders, so a sphere passes ``()``; a periodic direction has no
+        borders whatever this says.
 
     Returns
     -------
     list of :class:`~celtex.nodes.curves.Chain`, ordered by their first edge (deterministic).
     A closed chain lists each corner once; an open one ends at its last edge's head corner.
-    Each point carries the ``st``, ``P`` and id of the closer pixel of the edge leaving it
-    (the last point of an open chain: of the edge entering it).
+    Each point carries the mean ``st`` and ``P`` of the closer pixels of the edges entering
+    and leaving it (the pixel centres either side of the corner along the chain); the end
+    points of an open chain extrapolate half a pixel from their edge's pixel and the next.
     """
     if not link_tolerance > 0:
         raise ValueError(f"link_tolerance must be positive, got {link_tolerance}")
-    edges = classify(uv_image, periodic=periodic, tolerance=tolerance, gap_ratio=gap_ratio)
+    edges = classify(uv_image, periodic=periodic, tolerance=tolerance, gap_ratio=gap_ratio, borders=borders)
     if len(edges["tail"]) == 0:
         return []
     H, W = np.asarray(uv_image["u"]).shape
@@ -312,7 +395,10 @@ def find_chains(
     vf = np.asarray(uv_image["v"], dtype=np.float64).reshape(-1)
     idf = np.asarray(uv_image["id"]).astype(np.int64).reshape(-1)
     Pf = np.asarray(uv_image["P"], dtype=np.float64).reshape(-1, 3)
-    succ = _successors(edges, idf, uf, vf, link_tolerance, periodic)
+    model = idf[edges["p1"]]
+    contour = _successors(edges, model, uf, vf, link_tolerance, periodic)
+    edges["type"] = _smoothed_types(edges["confidence"], contour)
+    succ = _successors(edges, edges["type"].astype(np.int64) + _N_TYPES * model, uf, vf, link_tolerance, periodic)
     order, label, closed = _walk(succ)
 
     # split the ordered edges into one run per chain, chains ordered by their first edge
@@ -324,14 +410,24 @@ def find_chains(
         is_closed = bool(closed[comps[0]])
         corners = edges["tail"][run]
         pixels = edges["p1"][run]
-        if not is_closed:
+        if is_closed:
+            before, after, weight = np.roll(pixels, 1), pixels, np.full(len(pixels), 0.5)
+        else:
             corners = np.append(corners, edges["head"][run[-1]])
-            pixels = np.append(pixels, pixels[-1])
+            before, after = np.append(pixels[:1], pixels), np.append(pixels, pixels[-1:])
+            weight = np.full(len(corners), 0.5)
+            if len(pixels) > 1:
+                # an end corner lies half a pixel before its edge's closer-pixel centre:
+                # extrapolate back to it from the next edge's (a - (b - a) / 2)
+                before[0], after[0], before[-1], after[-1] = pixels[0], pixels[1], pixels[-1], pixels[-2]
+                weight[0] = weight[-1] = -0.5
         y, x = np.divmod(corners, W1)
         chains.append(Chain(
             label=MODEL_LABELS[int(edges["type"][run[0]])], closed=is_closed,
             xy=np.stack([x, y], axis=1).astype(np.float64),
-            st=np.stack([uf[pixels], vf[pixels]], axis=1), P=Pf[pixels],
+            st=np.stack([_periodic_lerp(uf[before], uf[after], weight, periodic[0]),
+                         _periodic_lerp(vf[before], vf[after], weight, periodic[1])], axis=1),
+            P=Pf[before] + weight[:, None] * (Pf[after] - Pf[before]),
             texture_id=int(idf[pixels[0]]),
         ))
     return chains

@@ -65,14 +65,15 @@ def test_chain_points_are_pixel_corners_in_unit_steps_with_the_closer_pixel_on_t
     assert not np.any(covered[right[:, 1].astype(int), right[:, 0].astype(int)])
 
 
-def test_chain_carries_the_closer_pixels_surface_data(sphere_scene):
+def test_chain_carries_the_surface_data_beside_each_corner(sphere_scene):
     camera, sphere, uv = sphere_scene
     (chain,) = find_chains(uv, periodic=sphere.periodic)
-    # st and P come from the same pixel: the analytic surface at st is P (float32 passes)
-    np.testing.assert_allclose(sphere.point(chain.st[:, 0], chain.st[:, 1]), chain.P, atol=1e-4)
-    # and that pixel's centre touches the corner point
-    projected, _ = camera.project(chain.P)
-    assert np.max(np.linalg.norm(projected - chain.xy, axis=1)) < np.sqrt(0.5) + 1e-3
+    # st and P come from the closer pixels beside each corner: the surface at st, and P,
+    # both project onto the corner to within a pixel centre's offset from it
+    at_st, _ = camera.project(sphere.point(chain.st[:, 0], chain.st[:, 1]))
+    at_P, _ = camera.project(chain.P)
+    assert np.max(np.linalg.norm(at_st - chain.xy, axis=1)) < np.sqrt(0.5) + 0.01
+    assert np.max(np.linalg.norm(at_P - chain.xy, axis=1)) < np.sqrt(0.5) + 0.01
     assert chain.texture_id == 1
 
 
@@ -119,7 +120,8 @@ def test_nearer_model_is_the_closer_pixel_and_keeps_its_id():
     camera = look_at_camera((0, -6, 0.5), (0, 0, 0), (0, 0, 1), vertical_fov_deg=40, width=128, height=128)
     back = Rectangle((-6, 2, -6), (12, 0, 0), (0, 0, 12))  # fills the view behind the sphere
     uv = render_uv_image(camera, [back, Sphere((0, 0, 0), 1.0)])
-    chains = find_chains(uv, periodic=(True, False))
+    # the sphere's pole lies on its silhouette here: a point, not a border
+    chains = find_chains(uv, periodic=(True, False), borders=())
     assert [(c.label, c.texture_id, c.closed) for c in chains] == [("silhouette", 2, True)]
 
 
