@@ -311,13 +311,23 @@ def unwrap_periodic(st: np.ndarray, periodic: tuple[bool, bool], *, closed: bool
 
 
 def _smooth_along_chain(values: np.ndarray, *, closed: bool, winding=None) -> np.ndarray:
-    """Gaussian smoothing along a chain; a closed chain wraps round (its winding drift removed first)."""
+    """Gaussian smoothing along a chain without pulling its ends.
+
+    A closed chain wraps round (its winding drift removed first). An open one is padded by
+    point reflection about each end (``2 x0 - x_k``), which a straight run continues
+    exactly, so the smoothed ends stay where the data end.
+    """
     n = len(values)
     if n < 5:
         return values
-    drift = np.outer(np.arange(n) / n, winding) if closed and winding is not None else 0.0
-    smooth = gaussian_filter1d(values - drift, COMPANION_SMOOTHING, axis=0, mode="wrap" if closed else "nearest")
-    return smooth + drift
+    if closed:
+        drift = np.outer(np.arange(n) / n, winding) if winding is not None else 0.0
+        return gaussian_filter1d(values - drift, COMPANION_SMOOTHING, axis=0, mode="wrap") + drift
+    pad = min(n - 1, int(np.ceil(4 * COMPANION_SMOOTHING)))
+    head = 2 * values[0] - values[pad:0:-1]
+    tail = 2 * values[-1] - values[-2 : -pad - 2 : -1]
+    padded = np.concatenate([head, values, tail])
+    return gaussian_filter1d(padded, COMPANION_SMOOTHING, axis=0, mode="nearest")[pad : pad + n]
 
 
 def fit_chain(

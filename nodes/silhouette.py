@@ -418,9 +418,12 @@ def find_chains(
             weight = np.full(len(corners), 0.5)
             if len(pixels) > 1:
                 # an end corner lies half a pixel before its edge's closer-pixel centre:
-                # extrapolate back to it from the next edge's (a - (b - a) / 2)
+                # extrapolate back to it from the next edge's (a - (b - a) / 2) where the
+                # two edges run straight on (at a turn they share the pixel, or cut a corner)
+                step = edges["head"][run] - edges["tail"][run]
                 before[0], after[0], before[-1], after[-1] = pixels[0], pixels[1], pixels[-1], pixels[-2]
-                weight[0] = weight[-1] = -0.5
+                weight[0] = -0.5 if step[0] == step[1] else 0.0
+                weight[-1] = -0.5 if step[-1] == step[-2] else 0.0
         y, x = np.divmod(corners, W1)
         chains.append(Chain(
             label=MODEL_LABELS[int(edges["type"][run[0]])], closed=is_closed,
