@@ -24,7 +24,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from celtex.nodes.surface_distance import surface_distances  # noqa: E402
-from celtex.nodes.warp import warp_screen_points  # noqa: E402
+from celtex.nodes.warp import marker_surface_distances, warp_screen_points  # noqa: E402
 from warp_fixtures import bend, carpet, carpet_camera, carpet_curves, grid_surface, marker_pair, sphere  # noqa: E402
 
 
@@ -82,11 +82,11 @@ def surface_distance_per_frame() -> None:
     camera = carpet_camera()
     pairs = [marker_pair(c, camera, lambda xy: bend(xy, camera), samples=256) for c in carpet_curves()]
     mesh = grid_surface(carpet, 141, 141)
-    sources = np.concatenate([p.model_P for p in pairs])
-    seconds = best_of(lambda: surface_distances(mesh.points, mesh.triangles, sources), 1)
     print()
-    print(f"surface_distances for one frame: {len(mesh.points)} vertices, {len(sources)} marker samples: "
-          f"{seconds:.2f} s")
+    print(f"marker_surface_distances for one frame: {len(mesh.points)} vertices, 6 x 256 marker samples")
+    for spacing in (0.0, 1.0):
+        seconds = best_of(lambda: marker_surface_distances(mesh.points, mesh.triangles, pairs, spacing=spacing), 1)
+        print(f"  anchor spacing {spacing:.0f} edge: {seconds:.2f} s")
 
 
 if __name__ == "__main__":

@@ -105,8 +105,8 @@ def _weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return points[first], label
 
 
-def surface_distances(points, triangles, sources, *, radius: float = 3.0) -> SurfaceDistances:
-    """Distances along the mesh surface from each source point to every vertex and source.
+def surface_distances(points, triangles, sources, *, targets=None, radius: float = 3.0) -> SurfaceDistances:
+    """Distances along the mesh surface from each source point to every vertex and target.
 
     Parameters
     ----------
@@ -115,21 +115,23 @@ def surface_distances(points, triangles, sources, *, radius: float = 3.0) -> Sur
     triangles : (T, 3) int
     sources : (K, 3)
         Points on (or very near) the surface: the marker samples' 3-D points.
+    targets : (J, 3), optional
+        Further surface points to measure to (default: the sources themselves).
     radius : float
-        Chord radius of :func:`chord_graph`, in median mesh-edge lengths (the sources are
-        joined by chords to every vertex within it, and to their nearest vertex). 3 gives
-        0.4 % mean error on a uv-sphere; 1 (mesh edges only) gives 7 %.
+        Chord radius of :func:`chord_graph`, in median mesh-edge lengths (sources and
+        targets are joined by chords to every vertex within it, or else to their nearest
+        vertex). 3 gives 0.4 % mean error on a uv-sphere; 1 (mesh edges only) gives 7 %.
 
     Returns
     -------
     SurfaceDistances
         ``to_vertices`` (K, V) float32 in the original vertex order, ``between_sources``
-        (K, K) float64. Parts of the mesh that no path reaches are ``inf``.
+        (K, J) float64 from sources to targets. Parts of the mesh that no path reaches are
+        ``inf``.
     """
     points, triangles = _check_mesh(points, triangles)
-    sources = np.asarray(sources, dtype=np.float64)
-    if sources.ndim != 2 or sources.shape[1] != 3 or not np.all(np.isfinite(sources)):
-        raise ValueError(f"sources must be finite with shape (K, 3), got {sources.shape}")
+    sources = _check_points("sources", sources)
+    targets = sources if targets is None else _check_points("targets", targets)
     if not radius > 0:
         raise ValueError(f"radius must be positive, got {radius}")
     welded, vertex_of = _weld(points)
@@ -137,30 +139,53 @@ def surface_distances(points, triangles, sources, *, radius: float = 3.0) -> Sur
     faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])]
     if len(faces) == 0:
         raise ValueError("the mesh has no triangle of non-zero size")
-    edge_lengths = np.linalg.norm(welded[faces] - welded[np.roll(faces, 1, axis=1)], axis=2)
-    reach = radius * float(np.median(edge_lengths))
+    reach = radius * median_edge_length(welded, faces)
     tree = cKDTree(welded)
     graph = chord_graph(welded, faces, radius=reach).tocoo()
     n, k = len(welded), len(sources)
-    links = [near if len(near) else [nearest] for near, nearest in
-             zip(tree.query_ball_point(sources, reach), tree.query(sources)[1])]
-    source_of = np.concatenate([np.full(len(near), i) for i, near in enumerate(links)])
-    vertex = np.concatenate(links).astype(np.int64)
-    # a zero-length link would be dropped as "no edge": keep it, vanishingly short
-    link = np.maximum(np.linalg.norm(sources[source_of] - welded[vertex], axis=1), 1e-12 * reach)
+    source_of, source_vertex, source_link, _ = _links(tree, welded, sources, reach)
     # sources only send (directed links), so no path passes through another source
-    full = csr_matrix((np.concatenate([graph.data, link]),
-                       (np.concatenate([graph.row, n + source_of]), np.concatenate([graph.col, vertex]))),
+    full = csr_matrix((np.concatenate([graph.data, source_link]),
+                       (np.concatenate([graph.row, n + source_of]), np.concatenate([graph.col, source_vertex]))),
                       shape=(n + k, n + k))
-    segment = np.concatenate([[0], np.cumsum([len(near) for near in links])[:-1]])
-    chord = np.linalg.norm(sources[:, None] - sources[None], axis=2)
+    _, target_vertex, target_link, segment = _links(tree, welded, targets, reach)
+    chord = np.linalg.norm(sources[:, None] - targets[None], axis=2)
     to_vertices = np.empty((k, len(points)), dtype=np.float32)
-    between = np.empty((k, k))
+    between = np.empty((k, len(targets)))
     for start in range(0, k, SOURCE_BLOCK):
         block = dijkstra(full, directed=True, indices=n + np.arange(start, min(start + SOURCE_BLOCK, k)))[:, :n]
         to_vertices[start:start + len(block)] = block[:, vertex_of]
-        # into source b: the best of its links, d(a, v) + |v - b|
-        between[start:start + len(block)] = np.minimum.reduceat(block[:, vertex] + link, segment, axis=1)
+        # into target b: the best of its links, d(a, v) + |v - b|
+        between[start:start + len(block)] = np.minimum.reduceat(block[:, target_vertex] + target_link, segment, axis=1)
     between = np.where(chord < reach, np.minimum(between, chord), between)
-    np.fill_diagonal(between, 0.0)
     return SurfaceDistances(to_vertices=to_vertices, between_sources=between)
+
+
+def median_edge_length(points, triangles) -> float:
+    """The median length of the triangles' edges, zero-length ones (poles) left out."""
+    points, triangles = _check_mesh(points, triangles)
+    lengths = np.linalg.norm(points[triangles] - points[np.roll(triangles, 1, axis=1)], axis=2).ravel()
+    lengths = lengths[lengths > 0]
+    if len(lengths) == 0:
+        raise ValueError("the mesh has no edge of non-zero length")
+    return float(np.median(lengths))
+
+
+def _check_points(what: str, points) -> np.ndarray:
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0 or not np.all(np.isfinite(points)):
+        raise ValueError(f"{what} must be finite with shape (K, 3), K > 0, got shape {points.shape}")
+    return points
+
+
+def _links(tree: cKDTree, welded: np.ndarray, points: np.ndarray, reach: float):
+    """Chords from each point to the vertices within ``reach`` (or its nearest vertex):
+    (point index, vertex, length, start of each point's run) per chord."""
+    links = [near if len(near) else [nearest] for near, nearest in
+             zip(tree.query_ball_point(points, reach), tree.query(points)[1])]
+    point_of = np.concatenate([np.full(len(near), i) for i, near in enumerate(links)])
+    vertex = np.concatenate(links).astype(np.int64)
+    # a zero-length link would be dropped as "no edge": keep it, vanishingly short
+    length = np.maximum(np.linalg.norm(points[point_of] - welded[vertex], axis=1), 1e-12 * reach)
+    start = np.concatenate([[0], np.cumsum([len(near) for near in links])[:-1]])
+    return point_of, vertex, length, start

@@ -32,6 +32,7 @@ from functools import partial
 from typing import Literal, Sequence
 
 import numpy as np
+from scipy.sparse import csr_matrix
 from scipy.spatial.distance import cdist
 
 from .camera import Camera
@@ -554,11 +555,16 @@ def _warp_chunk_reference(p_xy, p_world, surface, *, systems: CoordinateSystems,
 
 def _warp_chunk_fast(p_xy, p_world, surface, *, systems: CoordinateSystems, coefficients, distance, length, epsilon, f):
     """Eq. (4) as one float32 matrix product over samples (see warp_screen_points, method)."""
+    n, k = len(p_xy), len(systems.quadrature)
+    d_pow = np.empty((n, k), dtype=np.float32)
     if distance == "surface":
-        d_pow = np.power((surface / length).astype(np.float32), np.float32(f))
+        np.divide(surface, length, out=d_pow, casting="same_kind")
+        exponent = f
     else:
         a, b = (p_xy, systems.model_xy) if distance == "screen" else (p_world, systems.model_P)
-        d_pow = np.power(cdist(a / length, b / length, "sqeuclidean").astype(np.float32), np.float32(f / 2))
+        d_pow[...] = cdist(a / length, b / length, "sqeuclidean")            # d^2, exact in float64
+        exponent = f / 2
+    np.power(d_pow, np.float32(exponent), out=d_pow)
     np.add(d_pow, np.float32(epsilon), out=d_pow)
     weights = np.divide(systems.quadrature.astype(np.float32), d_pow, out=d_pow)  # w_i c_i(t) dt
     coefficients, centre = coefficients
@@ -578,17 +584,67 @@ def _affine_coefficients(systems: CoordinateSystems) -> tuple[np.ndarray, np.nda
     return coefficients.astype(np.float32), centre
 
 
-def marker_surface_distances(points_world, triangles, pairs: Sequence[Marker], *,
-                             radius: float = 3.0) -> SurfaceDistances:
+def marker_surface_distances(points_world, triangles, pairs: Sequence[Marker], *, radius: float = 3.0,
+                             spacing: float = 1.0) -> SurfaceDistances:
     """Surface distances on the reference mesh from every marker sample to every vertex (§5.1).
 
     The sources are the markers' ``model_P`` in the order :func:`coordinate_systems` uses, so
     the result fits ``warp_screen_points(..., distance="surface")`` for these vertices.
-    ``radius`` is :func:`~celtex.nodes.surface_distance.surface_distances`'s chord radius in
-    mesh-edge lengths (3: 0.4 % mean error; 2: 1.7 %, about twice as fast).
+
+    Samples are usually denser than the mesh, so dijkstra runs only from *anchor* samples:
+    along each curve, the first sample, each one that starts a new stretch of ``spacing``
+    median mesh-edge lengths of 3-D arc length, and an open curve's last (marker points are
+    anchors). The other samples' distances are interpolated linearly in arc length between
+    their two anchors. At one edge's spacing that changes distances beyond two edges by 0.1 %
+    on average and 2.8 % at worst on the test ball (the graph's own error: 0.4 %, 2.5 %), and
+    nearer ones by at most half an edge, where ε dominates eq. (3) anyway; on a carpet sampled
+    at about two samples per edge it halves the time. ``spacing=0`` runs from every sample.
+
+    Parameters
+    ----------
+    points_world : (V, 3)
+    triangles : (T, 3) int
+    pairs : sequence of MarkerPairSamples and MarkerPointSamples
+    radius : float
+        :func:`~celtex.nodes.surface_distance.surface_distances`' chord radius in mesh-edge
+        lengths (3: 0.4 % mean error; 2: 1.7 %, about twice as fast).
+    spacing : float
+        Anchor spacing in median mesh-edge lengths.
     """
-    sources = coordinate_systems(pairs).model_P
-    return surface_distance.surface_distances(points_world, triangles, sources, radius=radius)
+    if not spacing >= 0:
+        raise ValueError(f"spacing must be zero or positive, got {spacing}")
+    step = spacing * surface_distance.median_edge_length(points_world, triangles)
+    rows, cols, weights, anchors = [], [], [], []
+    first = base = 0
+    for marker in pairs:
+        P = np.atleast_2d(marker.model_P)
+        closed = isinstance(marker, MarkerPairSamples) and marker.closed
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+        keep = np.ones(len(P), dtype=bool) if step == 0 else \
+            np.concatenate([[True], np.floor(arc[1:] / step) > np.floor(arc[:-1] / step)])
+        keep[-1] |= not closed
+        local = np.flatnonzero(keep)
+        ends = arc[local]
+        end_after = np.append(ends[1:], arc[-1] + np.linalg.norm(P[-1] - P[0]) if closed else ends[-1])
+        k = np.arange(len(P))
+        pos = np.searchsorted(local, k, side="right") - 1
+        span = end_after[pos] - ends[pos]
+        lam = np.divide(arc - ends[pos], span, out=np.zeros(len(P)), where=span > 0)
+        for col, weight in ((base + pos, 1.0 - lam), (base + (pos + 1) % len(local), lam)):
+            rows.append(first + k[weight > 0])
+            cols.append(col[weight > 0])
+            weights.append(weight[weight > 0])
+        anchors.append(P[local])
+        first += len(P)
+        base += len(local)
+    anchor_points = np.concatenate(anchors)
+    samples = coordinate_systems(pairs).model_P
+    interpolate = csr_matrix((np.concatenate(weights).astype(np.float32),
+                              (np.concatenate(rows), np.concatenate(cols))), shape=(len(samples), len(anchor_points)))
+    from_anchors = surface_distance.surface_distances(points_world, triangles, anchor_points, targets=samples,
+                                                      radius=radius)
+    return SurfaceDistances(to_vertices=np.asarray(interpolate @ from_anchors.to_vertices, dtype=np.float32),
+                            between_sources=np.asarray(interpolate @ from_anchors.between_sources))
 
 
 def warp_mesh_points(

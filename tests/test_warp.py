@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from celtex.nodes.camera import look_at_camera
-from celtex.nodes.surface_distance import surface_distances
+from celtex.nodes.surface_distance import median_edge_length, surface_distances
 from celtex.nodes.warp import (
     MarkerPairSamples,
     MarkerPointSamples,
@@ -373,6 +373,24 @@ def test_surface_distance_matches_great_circles():
     np.testing.assert_allclose(result.between_sources, exact_between, rtol=0.03, atol=1e-6)
     edges_only = surface_distances(mesh.points, mesh.triangles, sources, radius=1.0)
     assert np.abs((edges_only.to_vertices[far] - exact[far]) / exact[far]).mean() > 0.05
+
+
+def test_anchor_samples_interpolate_surface_distances(ball):
+    """Dijkstra from anchors one mesh edge apart, interpolated along each curve, against
+    dijkstra from every sample: the same distances to well within the graph's own error."""
+    camera, mesh, _, _, pairs = ball
+    pin = MarkerPointSamples(name="pin", model_xy=(300.0, 200.0), model_P=mesh.points[300], drawing_xy=(300.0, 200.0))
+    markers = [*pairs, pin]
+    every = marker_surface_distances(mesh.points, mesh.triangles, markers, spacing=0.0)
+    anchored = marker_surface_distances(mesh.points, mesh.triangles, markers, spacing=1.0)
+    edge = median_edge_length(mesh.points, mesh.triangles)
+    far = every.to_vertices > 2.0 * edge
+    relative = np.abs(anchored.to_vertices[far] - every.to_vertices[far]) / every.to_vertices[far]
+    # measured: mean 0.1 %, worst 2.8 % (the graph's own error is 0.4 % mean, 2.5 % worst)
+    assert relative.mean() < 3e-3 and relative.max() < 0.05
+    # near a sample, interpolating across one anchor spacing errs by at most half of it
+    assert np.abs(anchored.between_sources - every.between_sources).max() < 0.6 * edge
+    np.testing.assert_allclose(anchored.to_vertices[-1], every.to_vertices[-1], rtol=1e-6)  # the pin: an anchor
 
 
 # --- bad input --------------------------------------------------------------------------------
