@@ -614,22 +614,35 @@ def marker_surface_distances(points_world, triangles, pairs: Sequence[Marker], *
     if not spacing >= 0:
         raise ValueError(f"spacing must be zero or positive, got {spacing}")
     step = spacing * surface_distance.median_edge_length(points_world, triangles)
+    interpolate, anchors = _anchor_interpolation(pairs, step)
+    from_anchors = surface_distance.surface_distances(points_world, triangles, anchors,
+                                                      targets=coordinate_systems(pairs).model_P, radius=radius)
+    return SurfaceDistances(to_vertices=np.asarray(interpolate @ from_anchors.to_vertices, dtype=np.float32),
+                            between_sources=np.asarray(interpolate @ from_anchors.between_sources))
+
+
+def _anchor_interpolation(pairs: Sequence[Marker], step: float) -> tuple[csr_matrix, np.ndarray]:
+    """Anchors every ``step`` of 3-D arc length along each marker, and the sparse (K, A)
+    matrix that interpolates all K samples linearly in arc length from the A anchors."""
     rows, cols, weights, anchors = [], [], [], []
     first = base = 0
     for marker in pairs:
         P = np.atleast_2d(marker.model_P)
         closed = isinstance(marker, MarkerPairSamples) and marker.closed
         arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
-        keep = np.ones(len(P), dtype=bool) if step == 0 else \
-            np.concatenate([[True], np.floor(arc[1:] / step) > np.floor(arc[:-1] / step)])
+        if step > 0:
+            keep = np.concatenate([[True], np.floor(arc[1:] / step) > np.floor(arc[:-1] / step)])
+        else:
+            keep = np.ones(len(P), dtype=bool)
         keep[-1] |= not closed
         local = np.flatnonzero(keep)
-        ends = arc[local]
-        end_after = np.append(ends[1:], arc[-1] + np.linalg.norm(P[-1] - P[0]) if closed else ends[-1])
+        at = arc[local]
+        # arc length at each anchor's successor (a closed curve's last anchor: round to the first)
+        at_next = np.append(at[1:], arc[-1] + np.linalg.norm(P[-1] - P[0]) if closed else at[-1])
         k = np.arange(len(P))
         pos = np.searchsorted(local, k, side="right") - 1
-        span = end_after[pos] - ends[pos]
-        lam = np.divide(arc - ends[pos], span, out=np.zeros(len(P)), where=span > 0)
+        span = at_next[pos] - at[pos]
+        lam = np.divide(arc - at[pos], span, out=np.zeros(len(P)), where=span > 0)
         for col, weight in ((base + pos, 1.0 - lam), (base + (pos + 1) % len(local), lam)):
             rows.append(first + k[weight > 0])
             cols.append(col[weight > 0])
@@ -637,14 +650,9 @@ def marker_surface_distances(points_world, triangles, pairs: Sequence[Marker], *
         anchors.append(P[local])
         first += len(P)
         base += len(local)
-    anchor_points = np.concatenate(anchors)
-    samples = coordinate_systems(pairs).model_P
-    interpolate = csr_matrix((np.concatenate(weights).astype(np.float32),
-                              (np.concatenate(rows), np.concatenate(cols))), shape=(len(samples), len(anchor_points)))
-    from_anchors = surface_distance.surface_distances(points_world, triangles, anchor_points, targets=samples,
-                                                      radius=radius)
-    return SurfaceDistances(to_vertices=np.asarray(interpolate @ from_anchors.to_vertices, dtype=np.float32),
-                            between_sources=np.asarray(interpolate @ from_anchors.between_sources))
+    matrix = csr_matrix((np.concatenate(weights).astype(np.float32), (np.concatenate(rows), np.concatenate(cols))),
+                        shape=(first, base))
+    return matrix, np.concatenate(anchors)
 
 
 def warp_mesh_points(
