@@ -6,7 +6,7 @@ block, on a graph of the mesh's edges plus every chord shorter than a few mesh e
 (:func:`chord_graph`). Paths along mesh edges alone zig-zag and overestimate geodesics by
 7 % on average on a uv-sphere whatever its resolution; the short chords let paths run in
 almost any direction: 0.4 % mean and 2.5 % worst error at a radius of three edges (1.7 % and
-8 % at two), for about three times the edges-only time (tests/test_warp.py and
+8 % at two), for about five times the edges-only time (tests/test_warp.py and
 bench/bench_warp.py measure it against great-circle distances). Each source (a marker
 sample's surface point, anywhere on a face) is its own graph node sending chords to the
 vertices within the same radius, so distances near it are exact and the sources' mutual
@@ -41,8 +41,8 @@ class SurfaceDistances(NamedTuple):
 
     to_vertices : (K, V) float32
         From each source to each mesh vertex.
-    between_sources : (K, K) float64
-        From each source to each other source.
+    between_sources : (K, J) float64
+        From each source to each target point (by default the sources themselves).
     """
 
     to_vertices: np.ndarray
