@@ -8,7 +8,10 @@ Every boundary between two 4-neighbouring pixels is classified at once, vectoriz
    smaller depth ``Z`` (§4.1, steps 2–3);
 2. a *discontinuity* when the colours differ: a different id, or ``u`` or ``v`` differing by
    more than ``tolerance`` (modulo 1 on a periodic direction, so the seam of a periodic
-   parameter is no edge);
+   parameter is no edge). Within one model a jump counts only where the two surface
+   points ``P`` are also apart in 3-D (``gap_ratio``): where they are neighbours on the
+   surface the jump is a singularity of the parameterization — a sphere's pole, where
+   every u meets, or a texture seam — not a feature;
 3. a directed edge between the two pixel corners the pixels share, with ``p1`` on its left
    and ``p2`` on its right (step 5). *Left* is as seen on screen: walking along the edge, p1
    is on the walker's left hand. In image coordinates (x right, y down) an edge of direction
@@ -21,7 +24,10 @@ Every boundary between two 4-neighbouring pixels is classified at once, vectoriz
 Border confidence (the paper's "u at p1 very near 0 and u at p2 large"): how many pixels
 p1's centre lies from the iso-line u = 0 (etc.), from p1's parameter and its gradient, and
 how much that gradient crosses the boundary; the farther pixel must be background, another
-model, or further from the extremum (see ``_border_confidence``).
+model, or further from the extremum (see ``_border_confidence``). :func:`find_chains` then
+chooses each edge's type from the confidences summed over a few edges along the contour,
+so the handful of ambiguous edges round a corner of the parameter domain join a border
+run instead of making chains of their own.
 
 Chains are then the connected components of edges of one type and one id, linked head to
 tail at pixel corners where the closer pixels' colours agree within ``link_tolerance``, and
@@ -36,7 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, SILHOUETTE, Chain
+from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, Chain
 
 #: Default colour tolerance in parameter units. Within one smooth visible surface two
 #: neighbouring pixels differ by the parameter gradient, e.g. ~0.001 per pixel across a
@@ -146,7 +152,7 @@ def _boundaries(cov, ids, u, v, P, tolerance, periodic, gap_ratio):
     return a[keep], b[keep], ax[keep]
 
 
-def _gradient(values, p1, neighbours, ok, W) -> np.ndarray:
+def _gradient(values, p1, neighbours, ok) -> np.ndarray:
     """Per-pixel gradient (E, 2) = (d/dcol, d/drow) of ``values`` at pixels ``p1``.
 
     ``neighbours`` / ``ok`` hold the left, right, up and down neighbours and whether each is
@@ -194,7 +200,7 @@ def _border_confidence(p1, p2, same_surface, values_uv, covered2_same, tolerance
     for axis, values in enumerate(values_uv):
         if periodic[axis]:
             continue
-        grad = _gradient(values, p1, neighbours, ok, W)
+        grad = _gradient(values, p1, neighbours, ok)
         magnitude = np.hypot(grad[:, 0], grad[:, 1])
         usable = np.isfinite(magnitude) & (magnitude > 0)
         magnitude = np.where(usable, magnitude, tolerance)
@@ -222,8 +228,8 @@ def classify(
 
     Returns arrays, one entry per edge: ``tail``, ``head`` (flat corner indices
     ``y * (W + 1) + x``), ``p1``, ``p2`` (flat pixel indices ``row * W + col`` of the closer
-    and farther pixel), ``type`` (index into :data:`celtex.nodes.curves.MODEL_LABELS`) and
-    ``confidence`` (E, 5) in that label order.
+    and farther pixel), ``type`` (index into :data:`celtex.nodes.curves.MODEL_LABELS`, the
+    highest of this edge's own confidences) and ``confidence`` (E, 5) in that label order.
     """
     if not tolerance > 0:
         raise ValueError(f"tolerance must be positive, got {tolerance}")
