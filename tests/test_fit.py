@@ -57,7 +57,7 @@ def test_control_point_count_is_near_the_smallest_that_meets_the_bound(sphere_ca
     errors = {k: fit_fixed(chain.xy, k, closed=True).max_error for k in range(k_min, len(found.ctrl) + 1)}
     smallest = min(k for k, e in errors.items() if e <= 1.0)
     assert len(found.ctrl) <= 1.5 * smallest
-    # and a tighter bound needs more control points on the larger circle than on the smaller
+    # and a tighter bound needs at least as many
     tight = fit_points(chain.xy, closed=True, max_error=0.8)
     assert len(tight.ctrl) >= len(found.ctrl)
 

@@ -4,7 +4,7 @@ curve is the projection of surface points, the st companion their parameters."""
 
 import numpy as np
 import pytest
-from analytic_surfaces import Rectangle
+from analytic_surfaces import Rectangle, Sphere
 from scipy.spatial import cKDTree
 
 from celtex.nodes.camera import look_at_camera
@@ -20,14 +20,15 @@ FRONT = Rectangle(tuple(EYE + 0.5 * (np.array(PLANE.origin) - EYE)), tuple(0.5 *
                   tuple(0.5 * np.array(PLANE.edge_v)))
 
 
-def marker_on(surface, st, *, label="silhouette", texture_id=1, closed=False, st_offset=(0.0, 0.0)):
+def marker_on(surface, st, *, label="silhouette", texture_id=1, closed=False, camera=CAMERA, st_wrap=None):
     """A model marker along surface parameters ``st`` (N, 2): image = projection, exact companions."""
     st = np.asarray(st, dtype=np.float64)
-    P = surface.point(st[:, 0], st[:, 1])
-    xy, _ = CAMERA.project(P)
-    fit = fit_points(xy, closed=closed, max_error=0.05, companions=(st + st_offset, P))
+    P = surface.point(np.mod(st[:, 0], 1.0), st[:, 1])
+    xy, _ = camera.project(P)
+    fit = fit_points(xy, closed=closed, max_error=0.05, companions=(st, P), companion_wraps=(st_wrap, None))
     st_ctrl, p_ctrl = fit.companions
-    return MarkerCurve(label=label, closed=closed, xy=fit.ctrl, st=st_ctrl, P=p_ctrl, texture_id=texture_id)
+    return MarkerCurve(label=label, closed=closed, xy=fit.ctrl, st=st_ctrl, P=p_ctrl, texture_id=texture_id,
+                       st_wrap=st_wrap if st_wrap is not None else (0, 0))
 
 
 def line(a, b, n=200):
@@ -119,3 +120,23 @@ def test_drawing_markers_are_refused():
 def test_no_markers_no_crossings():
     assert ghostbust([]) == []
     assert find_crossings([]) == []
+
+
+def test_a_loop_round_a_periodic_direction_is_opened_with_its_st_continuous():
+    # a circle of latitude round a sphere seen from above its pole winds once in u
+    camera = look_at_camera((0.5, -0.5, 6.0), (0, 0, 0), (0, 1, 0), vertical_fov_deg=30, width=512, height=512)
+    sphere = Sphere((0, 0, 0), 1.0)
+    u = np.linspace(0, 1, 400, endpoint=False)
+    ring = marker_on(sphere, np.stack([u, np.full_like(u, 0.3)], axis=1), closed=True, camera=camera, st_wrap=(1, 0))
+    meridian = marker_on(sphere, line((0.6, 0.05), (0.6, 0.45)), camera=camera)
+    out = ghostbust([ring, meridian], periodic=sphere.periodic, trim=3.0)
+    assert len(out) == 3 and not out[0].closed
+    t = np.linspace(0, 1, 500)
+    for piece in out:
+        st = piece.evaluate_st(t)
+        assert np.all(np.abs(np.diff(st[:, 0])) < 0.01)  # lifted: no jump at the seam u = 0 ≡ 1
+        projected, _ = camera.project(sphere.point(np.mod(st[:, 0], 1.0), st[:, 1]))
+        assert np.max(np.linalg.norm(projected - piece.evaluate(t), axis=1)) < 0.2
+    # the opened ring runs the long way round, from one side of the cut to the other
+    ends = out[0].evaluate_st([0.0, 1.0])
+    assert ends[1, 0] - ends[0, 0] == pytest.approx(1.0, abs=0.05)

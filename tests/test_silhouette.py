@@ -149,3 +149,24 @@ def test_malformed_uv_images_are_refused(sphere_scene):
     nan_u[256, 256] = np.nan
     with pytest.raises(UvImageError, match="finite"):
         find_chains(dict(uv, u=nan_u))
+
+
+def test_a_pinch_where_four_edges_meet_splits_the_chains_there():
+    # two 2x2 squares touching only at the corner (x, y) = (4, 4)
+    H = W = 8
+    ids = np.zeros((H, W), np.float32)
+    ids[2:4, 2:4] = 1
+    ids[4:6, 4:6] = 1
+    rows, cols = np.mgrid[0:H, 0:W]
+    uv = {"u": (cols / W).astype(np.float32), "v": (rows / H).astype(np.float32), "id": ids,
+          "Z": np.where(ids > 0, 1.0, np.inf).astype(np.float32),
+          "P": np.stack([cols, rows, np.zeros_like(cols)], axis=-1).astype(np.float32) * 0.01}
+    chains = find_chains(uv, borders=())
+    assert len(chains) == 2 and not any(c.closed for c in chains)
+    for chain in chains:
+        # each square's outline, 8 edges, broken open at the pinch corner
+        assert len(chain.xy) == 9
+        np.testing.assert_array_equal(chain.xy[0], [4, 4])
+        np.testing.assert_array_equal(chain.xy[-1], [4, 4])
+    again = find_chains(uv, borders=())
+    assert all(np.array_equal(a.xy, b.xy) for a, b in zip(chains, again))
