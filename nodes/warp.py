@@ -381,9 +381,9 @@ def adjust_ordinates(systems: CoordinateSystems, between: np.ndarray, *, epsilon
     value makes c' independent of each marker's arbitrary orientation; the paper's signed
     form would give antiparallel systems (opposite borders of a carpet) twice the weight of
     perpendicular ones, which §6.4's stated intent ("larger when ... perpendicular") rules
-    out. Where every contributing system is parallel in parameter space to s (sum c' ≈ 0,
-    relative to sum 1/(ε' + d'^f')) or the proposals cancel, the orthogonal ŷ_d is kept, as
-    the paper says.
+    out. Where every contributing system is parallel in parameter space to s (sum c' ≈ 0:
+    below 1e-9 of its largest possible value K / ε') or the proposals cancel, the orthogonal
+    ŷ_d is kept, as the paper says.
 
     Parameters
     ----------
@@ -402,19 +402,20 @@ def adjust_ordinates(systems: CoordinateSystems, between: np.ndarray, *, epsilon
         return systems
     idx = np.flatnonzero(has_st)
     st_y = systems.st_y[idx]
-    falloff = np.power(between if len(idx) == len(has_st) else between[np.ix_(idx, idx)], f_adj)
-    falloff += epsilon_adj
-    np.reciprocal(falloff, out=falloff)                                     # 1 / (ε' + d'^f')
-    c_adj = st_y @ st_y.T
-    np.abs(c_adj, out=c_adj)
-    np.subtract(1.0, c_adj, out=c_adj)
-    c_adj *= falloff                                                        # c'(s, t)
+    c_adj = np.power(between if len(idx) == len(has_st) else between[np.ix_(idx, idx)], f_adj)
+    c_adj += epsilon_adj                                                    # ε' + d'^f'
+    dots = np.multiply.outer(st_y[:, 0], st_y[:, 0])
+    dots += np.multiply.outer(st_y[:, 1], st_y[:, 1])                       # ŷ_p(s) · ŷ_p(t)
+    np.abs(dots, out=dots)
+    np.subtract(1.0, dots, out=dots)
+    np.divide(dots, c_adj, out=c_adj)                                       # c'(s, t)
     rotation = _complex(systems.drawing_x[idx]) / _complex(systems.model_x[idx])
     total = c_adj.sum(axis=1)
     sums = c_adj @ np.stack([rotation.real, rotation.imag], axis=1)
     mean_rotation = (sums[:, 0] + 1j * sums[:, 1]) / np.where(total > 0, total, 1.0)
     turned = mean_rotation * _complex(systems.model_y[idx])
-    keep = (total > 1e-12 * falloff.sum(axis=1)) & (np.abs(turned) > 1e-9)
+    # sum c' is "about 0" below 1e-9 of its largest possible value, K / ε'
+    keep = (total > 1e-9 * len(idx) / epsilon_adj) & (np.abs(turned) > 1e-9)
     drawing_y = systems.drawing_y.copy()
     adjusted = turned[keep] / np.abs(turned[keep])
     drawing_y[idx[keep]] = np.stack([adjusted.real, adjusted.imag], axis=1)
