@@ -189,6 +189,14 @@ def _get_primvar(prim, name: str, width: int, time) -> np.ndarray | None:
     return np.asarray(value, dtype=np.float64).reshape(-1, width)
 
 
+def _set_extent(curves) -> None:
+    from pxr import Usd, UsdGeom
+
+    extent = UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default())
+    if extent is not None:
+        curves.CreateExtentAttr(extent)
+
+
 def _set_identity(prim, label: str, texture_id: int) -> None:
     from pxr import Sdf
 
@@ -226,6 +234,7 @@ def write_chains(stage, parent_path: str, chains: list[Chain]) -> list[str]:
         curves.CreatePointsAttr(_xy_to_points(chain.xy))
         _set_primvar(curves, "st", Sdf.ValueTypeNames.TexCoord2fArray, chain.st, UsdGeom.Tokens.vertex)
         _set_primvar(curves, "P", Sdf.ValueTypeNames.Point3fArray, chain.P, UsdGeom.Tokens.vertex)
+        _set_extent(curves)
         _set_identity(curves.GetPrim(), chain.label, chain.texture_id)
         paths.append(path)
     return paths
@@ -277,6 +286,7 @@ def write_markers(stage, parent_path: str, markers: list[MarkerCurve]) -> list[s
         if marker.P is not None:
             P = bspline.extend_periodic(marker.P) if marker.closed else marker.P
             _set_primvar(curves, "P", Sdf.ValueTypeNames.Point3fArray, P, UsdGeom.Tokens.vertex)
+        _set_extent(curves)
         _set_identity(curves.GetPrim(), marker.label, marker.texture_id)
         paths.append(path)
     return paths

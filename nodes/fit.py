@@ -7,7 +7,7 @@ given number of control points ``K`` the control points minimise the squared dis
 between the data and the curve at the data's parameters (an overdetermined linear system,
 §4.2). The count is searched — grown geometrically until the largest deviation is within
 ``max_error`` pixels, then bisected back — so the marker uses as few control points as the
-error threshold allows.
+error threshold allows (:func:`fit_points`).
 
 Details that make the fit hold on pixel data:
 
@@ -23,7 +23,10 @@ Details that make the fit hold on pixel data:
 * Companions (a model marker's ``st`` and ``P``) are fitted with the same basis matrix on
   the same parameters, so they are curves on the same parameter as the image curve;
   periodic parameter directions are unwrapped along the chain first (winding recorded as
-  ``st_wrap``).
+  ``st_wrap``). They are smoothed along the chain first (they are sampled at pixel centres
+  that zig-zag with the staircase), and the count must also hold *them* to the image curve:
+  the surface point st(t) must lie where xy(t) is. Near a sphere's pole, where u turns
+  fast along the limb, that takes several times the control points the image curve needs.
 """
 
 from __future__ import annotations
@@ -229,7 +232,9 @@ def fit_points(
     most ``COMPANION_ERROR_FRACTION * max_error`` px RMS along the curve when refitted with
     twice the control points (:attr:`SplineFit.companion_errors`). A model marker's surface points must
     follow the image curve too, and on a sphere's limb near a pole, where u turns fast,
-    they need several times more control points than the image curve does.
+    they need several times more control points than the image curve does. Where the image
+    curve holds but a companion's error stops falling (by 10 %) as the count grows, the
+    companion has reached the noise of its pixel samples, and the previous count is taken.
 
     Parameters
     ----------
