@@ -8,7 +8,8 @@
   (``celtex.nodes.bspline``) in image space, and for a model marker its ``st`` and ``P``
   companions on the same parameter. Stored exactly as an order-4 ``UsdGeom.NurbsCurves``.
 
-The file layout is written down in schemas/files/markers.md. Control values are held at
+Both hold numpy arrays, so they compare by identity (``eq=False``); compare their arrays or
+evaluations instead. The file layout is written down in schemas/files/markers.md. Control values are held at
 float32 precision, the precision of USD's ``point3f``/``texCoord2f``, so that the curve in
 memory is the curve in the file (DESIGN.md: the file says precisely the curve the warp uses).
 """
@@ -39,7 +40,7 @@ def _array(name: str, value, width: int) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Chain:
     """A chain of pixel boundaries of one type and colour (paper §4.1).
 
@@ -74,7 +75,7 @@ class Chain:
         object.__setattr__(self, "texture_id", int(self.texture_id))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MarkerCurve:
     """A marker curve: a chord-length parameterized uniform cubic B-spline (paper §4.2).
 
