@@ -8,5 +8,16 @@ runs it, a thin node class adapting files to those functions. :func:`register` i
 
 def register(registry) -> None:
     """Register celtex's own node types with the engine's registry."""
-    for node_type in ():
+    from celtex.nodes.composite import CompositeNode
+    from celtex.nodes.fit import FitNode
+    from celtex.nodes.ghostbust import GhostbustNode
+    from celtex.nodes.render import RenderNode
+    from celtex.nodes.scan import ScanNode
+    from celtex.nodes.silhouette import SilhouetteNode
+    from celtex.nodes.trace import TraceNode
+    from celtex.nodes.uv_render import UvRenderNode
+    from celtex.nodes.warp import WarpNode
+
+    for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
+                      WarpNode, RenderNode, CompositeNode):
         registry.register(node_type)

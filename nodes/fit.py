@@ -36,8 +36,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.errors import BadInput
 from celtex.nodes import bspline
-from celtex.nodes.curves import DRAWING, Chain, MarkerCurve
+from celtex.nodes.curves import DRAWING, Chain, MarkerCurve, read_chains, write_markers
+from celtex.nodes.node_io import (
+    CHAINS_ROOT, MARKERS_ROOT, new_layer_stage, open_layer_stage, read_periodic, write_periodic,
+)
+from celtex.nodes.trace import TRACES_ROOT, read_traces
 
 #: Default largest deviation (pixels) between a pixel chain and its fitted curve. Pixel
 #: corners of a boundary lie up to ~0.7 px from the true curve (the staircase), so a smooth
@@ -369,3 +375,42 @@ def fit_trace(
     """Fit a traced pixel chain (N, 2) on the drawing (§4.4) as a drawing marker (no st/P)."""
     fit = fit_points(points, closed=closed, max_error=max_error)
     return MarkerCurve(label=label, closed=closed, xy=fit.ctrl)
+
+
+class FitNode(NodeType):
+    """Chains of pixels become marker curves (§4.2): model chains and drawing traces alike."""
+
+    name = "fit"
+    version = 1
+    doc = "Fit silhouette/border chains or traced strokes with as few B-spline control points as max_error allows (§4.2)."
+    inputs = (Input("chains", "usd", "silhouette chains (from silhouette) or traced strokes (from trace)"),)
+    params = (
+        Param("max_error", "float", DEFAULT_MAX_ERROR, "largest distance (px) of a chain point from its curve", range=(0.01, None)),
+        Param("min_points", "int", 12, "chains with fewer points (aliasing specks) are dropped", range=(2, None)),
+    )
+    outputs = (Output("markers", "usd", "order-4 NurbsCurves under /Markers (schemas/files/markers.md)"),)
+
+    def compute(self, ctx) -> None:
+        (path,) = ctx.inputs["chains"]
+        source = open_layer_stage(path)
+        max_error, min_points = ctx.params["max_error"], ctx.params["min_points"]
+        periodic = (False, False)
+        markers = []
+        if source.GetPrimAtPath(TRACES_ROOT):
+            for name, (xy, closed) in read_traces(source).items():
+                try:
+                    markers.append(fit_trace(xy, closed=closed, max_error=max_error, label=name))
+                except (FitError, ValueError) as exc:
+                    raise BadInput(f"cannot fit the trace of stroke {name!r}: {exc}", file=str(path)) from None
+        else:
+            periodic = read_periodic(source.GetPrimAtPath(CHAINS_ROOT))
+            for chain in read_chains(source, CHAINS_ROOT):
+                if len(chain.xy) < min_points:
+                    ctx.log(f"dropped a {chain.label} chain of {len(chain.xy)} points (min_points {min_points})")
+                    continue
+                markers.append(fit_chain(chain, max_error=max_error, periodic=periodic))
+        out = new_layer_stage(ctx.output("markers"))
+        write_markers(out, MARKERS_ROOT, markers)
+        write_periodic(out.GetPrimAtPath(MARKERS_ROOT), periodic)
+        out.GetRootLayer().Save()
+

@@ -23,8 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from celtex.nodes.curves import MarkerCurve
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.nodes.curves import MarkerCurve, read_markers, write_markers
 from celtex.nodes.fit import fit_points
+from celtex.nodes.node_io import MARKERS_ROOT, new_layer_stage, open_layer_stage, read_periodic, write_periodic
 
 DEFAULT_ST_TOLERANCE = 0.05
 DEFAULT_TRIM = 3.0
@@ -238,3 +240,29 @@ def ghostbust(
             if _piece_length(marker, lo, hi) >= min_length:
                 out.append(_refit_piece(marker, lo, hi, spacing, refit_error))
     return out
+
+
+class GhostbustNode(NodeType):
+    """Model markers that cross on the model are split and trimmed (§4.3)."""
+
+    name = "ghostbust"
+    version = 1
+    doc = "Split and trim model markers where they cross on the model; image-only crossings stay (§4.3)."
+    inputs = (Input("markers", "usd", "model markers from fit"),)
+    params = (
+        Param("st_tolerance", "float", DEFAULT_ST_TOLERANCE, "parameter-space distance under which a crossing is on the model", range=(1e-6, 1.0)),
+        Param("trim", "float", DEFAULT_TRIM, "pixels trimmed from each piece either side of a dangerous crossing", range=(0.01, None)),
+    )
+    outputs = (Output("markers", "usd", "the model markers, split and trimmed, under /Markers"),)
+
+    def compute(self, ctx) -> None:
+        (path,) = ctx.inputs["markers"]
+        source = open_layer_stage(path)
+        periodic = read_periodic(source.GetPrimAtPath(MARKERS_ROOT))
+        markers = ghostbust(read_markers(source, MARKERS_ROOT), periodic=periodic,
+                            st_tolerance=ctx.params["st_tolerance"], trim=ctx.params["trim"])
+        out = new_layer_stage(ctx.output("markers"))
+        write_markers(out, MARKERS_ROOT, markers)
+        write_periodic(out.GetPrimAtPath(MARKERS_ROOT), periodic)
+        out.GetRootLayer().Save()
+

@@ -417,3 +417,31 @@ def bent_sheet(
     # u along +x and v along -z: counter-clockwise in (u, v) already faces up (+y).
     triangles, face = _grid_triangles(n_u, n_v)
     return TriMesh(points, triangles, st, face, np.arange(len(st)))
+
+
+#: Parameter-space extremum of each border kind: (axis of st, value).
+BORDER_EXTREMA = {"border:u0": (0, 0.0), "border:u1": (0, 1.0), "border:v0": (1, 0.0), "border:v1": (1, 1.0)}
+
+
+def border_labels(mesh: TriMesh, *, tolerance: float = 1e-3) -> tuple[str, ...]:
+    """The kinds of border the mesh really has (paper §4.1: "a border edge is an edge adjacent
+    to just one polygon of the mesh").
+
+    Edges are taken in the original point topology (``source_point``), so uv seams and the
+    collapsed rows at a sphere's poles are interior, not borders. A border edge whose two
+    ends lie at u = 0 (u = 1, v = 0, v = 1) within ``tolerance`` makes ``border:u0`` (…) a
+    kind this mesh has; the silhouette stage labels nothing else a border.
+    """
+    tris = mesh.source_point[mesh.triangles]
+    corners = mesh.triangles
+    edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    ends = np.concatenate([corners[:, [0, 1]], corners[:, [1, 2]], corners[:, [2, 0]]])
+    key = np.sort(edges, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    border = counts[inverse.ravel()] == 1
+    st = mesh.st[ends[border]]  # (B, 2 ends, 2)
+    found = []
+    for label, (axis, value) in BORDER_EXTREMA.items():
+        if np.any(np.all(np.abs(st[:, :, axis] - value) <= tolerance, axis=1)):
+            found.append(label)
+    return tuple(found)

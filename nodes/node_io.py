@@ -84,6 +84,12 @@ def shot_mesh(ctx, prim_path: str, *, stage=None, st_primvar: str = "st") -> Tri
 
 
 PERIODIC_U, PERIODIC_V = "celtex:periodicU", "celtex:periodicV"
+#: The border kinds the model really has (uv-image attribute, comma-separated labels).
+BORDERS = "celtex:borders"
+
+#: Root prims of the curve layers the nodes write (schemas/files/markers.md).
+CHAINS_ROOT = "/Chains"
+MARKERS_ROOT = "/Markers"
 
 
 def write_periodic(prim, periodic: tuple[bool, bool]) -> None:

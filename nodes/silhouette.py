@@ -38,11 +38,17 @@ split there: no edge is linked through that corner. All of it is linear in the p
 
 from __future__ import annotations
 
+from collections import Counter
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, Chain
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, Chain, write_chains
+from celtex.nodes.node_io import (
+    BORDERS, CHAINS_ROOT, PERIODIC_U, PERIODIC_V, new_layer_stage, read_passes, write_periodic,
+)
 
 #: Default colour tolerance in parameter units. Within one smooth visible surface two
 #: neighbouring pixels differ by the parameter gradient, e.g. ~0.001 per pixel across a
@@ -439,4 +445,62 @@ def find_chains(
             P=Pf[before] + weight[:, None] * (Pf[after] - Pf[before]),
             texture_id=int(idf[pixels[0]]),
         ))
-    return chains
+    return stitch_chains(chains)
+
+
+def stitch_chains(chains: list[Chain]) -> list[Chain]:
+    """Join open chains of one label and texture id where one ends on the corner the next
+    starts from, and close a chain that ends where it starts — where that corner is no
+    junction (exactly one chain ends and one starts there; a pinch stays split).
+
+    Linking by colour breaks a chain where (u, v) jumps along it although the outline goes
+    on — at a sphere's pole on its silhouette, u takes every value at one point. The corner
+    is shared, so the outline is one curve (§4.1: chains are the connected components).
+    """
+    chains = list(chains)
+    while True:
+        ends = Counter(tuple(c.xy[-1]) for c in chains if not c.closed)
+        starts = Counter(tuple(c.xy[0]) for c in chains if not c.closed)
+        joinable = {k for k in ends if ends[k] == 1 and starts.get(k) == 1}
+        join = next(((i, j) for i, a in enumerate(chains) if not a.closed and tuple(a.xy[-1]) in joinable
+                     for j, b in enumerate(chains) if not b.closed and tuple(b.xy[0]) == tuple(a.xy[-1])
+                     and b.label == a.label and b.texture_id == a.texture_id), None)
+        if join is None:
+            return chains
+        i, j = join
+        a, b = chains[i], chains[j]
+        if i == j:
+            chains[i] = Chain(a.label, True, a.xy[:-1], a.st[:-1], a.P[:-1], a.texture_id)
+        else:
+            chains[i] = Chain(a.label, False, np.concatenate([a.xy, b.xy[1:]]), np.concatenate([a.st, b.st[1:]]),
+                              np.concatenate([a.P, b.P[1:]]), a.texture_id)
+            del chains[j]
+
+
+class SilhouetteNode(NodeType):
+    """CLASSIFY over the uv-image and the chains of its connected components (§4.1)."""
+
+    name = "silhouette"
+    version = 1
+    doc = "Find the visible silhouette and border chains of a uv-image (§4.1, CLASSIFY)."
+    inputs = (Input("uv", "exr", "the uv-image from uv_render"),)
+    params = (
+        Param("tolerance", "float", DEFAULT_TOLERANCE, "colour difference (u, v) that makes a discontinuity", range=(1e-6, 1.0)),
+        Param("link_tolerance", "float", DEFAULT_LINK_TOLERANCE, "colour difference allowed between linked edges of one chain", range=(1e-6, 1.0)),
+    )
+    outputs = (Output("chains", "usd", "linear BasisCurves under /Chains (schemas/files/markers.md)"),)
+
+    def compute(self, ctx) -> None:
+        (path,) = ctx.inputs["uv"]
+        passes, attributes = read_passes(path, ("u", "v", "id", "Z", "P"))
+        periodic = (bool(attributes.get(PERIODIC_U, 0)), bool(attributes.get(PERIODIC_V, 0)))
+        borders = tuple(b for b in str(attributes.get(BORDERS, "")).split(",") if b)
+        chains = find_chains(passes, periodic=periodic, borders=borders, tolerance=ctx.params["tolerance"],
+                             link_tolerance=ctx.params["link_tolerance"])
+        stage = new_layer_stage(ctx.output("chains"))
+        write_chains(stage, CHAINS_ROOT, chains)
+        root = stage.GetPrimAtPath(CHAINS_ROOT) or stage.DefinePrim(CHAINS_ROOT, "Scope")
+        write_periodic(root, periodic)
+        stage.GetRootLayer().Save()
+
+

@@ -40,8 +40,8 @@ from celtex.nodes.gl import (
     projection_uniform,
     read_attachment,
 )
-from celtex.nodes.mesh import TriMesh
-from celtex.nodes.node_io import PERIODIC_U, PERIODIC_V, shot_camera, shot_mesh, write_passes
+from celtex.nodes.mesh import TriMesh, border_labels
+from celtex.nodes.node_io import BORDERS, PERIODIC_U, PERIODIC_V, shot_camera, shot_mesh, write_passes
 
 UV_PASSES = ("u", "v", "id", "Z", "P", "face")
 
@@ -205,4 +205,6 @@ class UvRenderNode(NodeType):
         mesh = shot_mesh(ctx, ctx.params["model"], st_primvar=ctx.params["st_primvar"])
         camera = shot_camera(ctx, ctx.params["camera"])
         passes = render_uv_image(mesh, camera, texture_id=ctx.params["texture_id"])
-        write_passes(ctx.output("uv"), passes, {PERIODIC_U: int(mesh.periodic_u), PERIODIC_V: int(mesh.periodic_v)})
+        attributes = {PERIODIC_U: int(mesh.periodic_u), PERIODIC_V: int(mesh.periodic_v),
+                      BORDERS: ",".join(border_labels(mesh))}
+        write_passes(ctx.output("uv"), passes, attributes)

@@ -35,8 +35,13 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.spatial.distance import cdist
 
-from .camera import Camera
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.errors import BadInput
+
 from . import surface_distance
+from .camera import Camera
+from .curves import MarkerCurve, read_markers
+from .node_io import MARKERS_ROOT, new_layer_stage, open_layer_stage, read_periodic, shot_camera, shot_mesh
 from .surface_distance import SurfaceDistances
 
 Distance = Literal["world", "surface", "screen"]
@@ -695,3 +700,133 @@ def warp_mesh_points(
     q = warp_screen_points(xy, points_world, pairs, distance=distance, surface_distances=surface_distances,
                            **options)
     return camera.unproject(q, depth)
+
+
+@dataclass(frozen=True)
+class PairSpec:
+    """A marker pair authored in the markers layer (a prim under the pairs scope)."""
+
+    name: str
+    model: str      # selector: "silhouette:0", "border:u0", "border:u0:1" ...
+    drawing: str    # name of the drawing marker (the stroke prim's name)
+    weight: float
+
+
+def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
+    """The marker pairs at a frame: children of ``pairs_path`` with ``celtex:model`` (a model
+    marker selector), ``celtex:drawing`` (a relationship to a stroke) and ``celtex:weight``.
+    A pair whose ``celtex:active`` is false at the frame is left out."""
+    from pxr import Usd
+
+    time = Usd.TimeCode(frame)
+    root = stage.GetPrimAtPath(pairs_path)
+    if not root:
+        raise BadInput(f"marker pairs prim {pairs_path} does not exist")
+    pairs = []
+    for prim in root.GetChildren():
+        active = prim.GetAttribute("celtex:active")
+        if active and active.HasValue() and not active.Get(time):
+            continue
+        model = prim.GetAttribute("celtex:model")
+        rel = prim.GetRelationship("celtex:drawing")
+        targets = rel.GetTargets() if rel else []
+        if not model or not model.Get(time) or len(targets) != 1:
+            raise BadInput(f"marker pair {prim.GetPath()} needs celtex:model (e.g. \"silhouette:0\") and one celtex:drawing target")
+        weight = prim.GetAttribute("celtex:weight")
+        pairs.append(PairSpec(prim.GetName(), str(model.Get(time)), targets[0].name,
+                              float(weight.Get(time)) if weight and weight.HasValue() else 1.0))
+    return pairs
+
+
+def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: float) -> MarkerCurve:
+    """The model marker a selector names: ``<label>[:<index>]``, index 0 being the longest
+    marker of that label on the frame (``silhouette:0``, ``border:u0``, ``border:u0:1``)."""
+    label, _, index = selector.rpartition(":") if selector.rsplit(":", 1)[-1].isdigit() else (selector, "", "0")
+    candidates = sorted((m for m in markers if m.label == label), key=lambda m: -_length(m))
+    if int(index) >= len(candidates):
+        found = ", ".join(sorted({m.label for m in markers})) or "none"
+        raise BadInput(f"frame {frame:g}: no model marker {selector!r} ({len(candidates)} with label {label!r}; labels found: {found})")
+    return candidates[int(index)]
+
+
+def _length(marker: MarkerCurve) -> float:
+    xy = marker.evaluate(np.linspace(0.0, 1.0, 256))
+    return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
+
+
+def pair_samples(spec: PairSpec, model: MarkerCurve, drawing: MarkerCurve, *, samples: int,
+                 periodic: tuple[bool, bool]) -> MarkerPairSamples:
+    """Sample a model marker and its drawing marker densely and build the pair (§5.3)."""
+    if model.closed != drawing.closed:
+        raise BadInput(f"marker pair {spec.name!r}: the model marker {spec.model!r} is "
+                       f"{'closed' if model.closed else 'open'}, the drawing marker {spec.drawing!r} is not")
+    dense = max(4 * samples, 512)
+    t = np.linspace(0.0, 1.0, dense, endpoint=not model.closed)
+    try:
+        return pair_samples_from_polylines(
+            spec.name, model.evaluate(t), model.evaluate_P(t), model.evaluate_st(t), drawing.evaluate(t),
+            samples=samples, weight=spec.weight, closed=model.closed, st_periodic=periodic)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
+class WarpNode(NodeType):
+    """Step (e): the depth-preserving warp of the model onto the drawing (§5, §6)."""
+
+    name = "warp"
+    version = 1
+    doc = "Warp the model in the image plane so its markers land on the drawing markers, keeping depth (§5, §6)."
+    frame_varying = False
+    inputs = (
+        Input("model_markers", "usd", "model markers (from ghostbust)"),
+        Input("drawing_markers", "usd", "drawing markers (from fit of the traces)"),
+    )
+    params = (
+        Param("model", "prim", None, "the UsdGeom.Mesh to warp"),
+        Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
+        Param("pairs", "prim", None, "scope of the marker pairs (celtex:model selector, celtex:drawing, celtex:weight)"),
+        Param("epsilon", "float", 1e-4, "ε of eq. (3): larger is smoother, smaller more precise (§6.1)", range=(1e-12, None)),
+        Param("f", "float", 2.5, "exponent of eq. (3): how fast a marker's contribution falls off with distance", range=(0.0, 16.0)),
+        Param("distance", "token", "world", "d(t): world-space distance on the reference mesh, or along its surface",
+              choices=("world", "surface")),
+        Param("samples", "int", 256, "uniform samples per marker for the integrals of eq. (4) (§5.3)", range=(8, 8192)),
+        Param("ordinate_adjustment", "bool", True, "adjust the drawing ordinates to the artwork (§6.4)"),
+        Param("epsilon_adj", "float", 1e-4, "ε′ of the §6.4 contribution", range=(1e-12, None)),
+        Param("f_adj", "float", 2.5, "f′ of the §6.4 contribution", range=(0.0, 16.0)),
+    )
+    outputs = (Output("mesh", "usd", "an over of the model mesh's points, time-sampled at the frame (schemas/files/warp.md)"),)
+
+    def compute(self, ctx) -> None:
+        from pxr import Sdf, UsdGeom, Vt
+
+        p = ctx.params
+        mesh = shot_mesh(ctx, p["model"])
+        camera = shot_camera(ctx, p["camera"])
+        model_stage = open_layer_stage(ctx.inputs["model_markers"][0])
+        periodic = read_periodic(model_stage.GetPrimAtPath(MARKERS_ROOT))
+        model_markers = read_markers(model_stage, MARKERS_ROOT)
+        drawing_markers = {m.label: m for m in read_markers(open_layer_stage(ctx.inputs["drawing_markers"][0]), MARKERS_ROOT)}
+        pairs = []
+        for spec in read_pairs(ctx.stage(), p["pairs"], ctx.frame):
+            if spec.drawing not in drawing_markers:
+                raise BadInput(f"frame {ctx.frame:g}: marker pair {spec.name!r} names drawing marker {spec.drawing!r}, "
+                               f"which has no stroke on this frame")
+            model = select_model_marker(model_markers, spec.model, ctx.frame)
+            pairs.append(pair_samples(spec, model, drawing_markers[spec.drawing], samples=p["samples"], periodic=periodic))
+        if not pairs:
+            raise BadInput(f"frame {ctx.frame:g}: no marker pairs under {p['pairs']}")
+        try:
+            warped = warp_mesh_points(mesh.points, camera, pairs, triangles=mesh.triangles, distance=p["distance"],
+                                      epsilon=p["epsilon"], f=p["f"], ordinate_adjustment=p["ordinate_adjustment"],
+                                      epsilon_adj=p["epsilon_adj"], f_adj=p["f_adj"])
+        except ValueError as exc:
+            raise BadInput(f"frame {ctx.frame:g}: {exc}") from None
+        world = replace(mesh, points=warped).source_points()
+        prim = ctx.stage().GetPrimAtPath(p["model"])
+        to_local = np.linalg.inv(np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(ctx.frame)))
+        local = np.concatenate([world, np.ones((len(world), 1))], axis=1) @ to_local  # row vectors, as USD
+        out = new_layer_stage(ctx.output("mesh"))
+        over = out.OverridePrim(p["model"])
+        attr = over.CreateAttribute("points", Sdf.ValueTypeNames.Point3fArray)
+        attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(local[:, :3], dtype=np.float32)), ctx.frame)
+        out.GetRootLayer().Save()

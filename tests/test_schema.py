@@ -2,6 +2,8 @@
 
 import json
 
+import numpy as np
+
 from pxr import Usd
 
 from celtex.graph.schema import builtin_node_types, generate
@@ -40,9 +42,10 @@ def test_every_builtin_parameter_default_is_in_the_schema():
                 continue
             value = prim.GetAttribute(f"inputs:{p.name}").Get()
             expected = p.default
-            if isinstance(expected, (list, tuple)):
+            if isinstance(expected, float) or (isinstance(expected, (list, tuple)) and isinstance(expected[0], float)):
+                assert np.allclose(list(value) if isinstance(expected, (list, tuple)) else value, expected,
+                                   rtol=1e-6, atol=0), (t.name, p.name)  # float32 in USD
+            elif isinstance(expected, (list, tuple)):
                 assert list(value) == list(expected), (t.name, p.name)
-            elif isinstance(expected, float):
-                assert abs(value - expected) <= 1e-6 * max(1.0, abs(expected)), (t.name, p.name)
             else:
                 assert value == expected, (t.name, p.name)

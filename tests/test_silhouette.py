@@ -170,3 +170,18 @@ def test_a_pinch_where_four_edges_meet_splits_the_chains_there():
         np.testing.assert_array_equal(chain.xy[-1], [4, 4])
     again = find_chains(uv, borders=())
     assert all(np.array_equal(a.xy, b.xy) for a, b in zip(chains, again))
+
+
+def test_chains_broken_where_colour_jumps_are_stitched_at_a_shared_corner():
+    # an outline broken in two where u jumps (a pole on the silhouette): one closed chain
+    from celtex.nodes.curves import Chain
+    from celtex.nodes.silhouette import stitch_chains
+
+    square = np.array([[0, 0], [1, 0], [2, 0], [2, 1], [2, 2], [1, 2], [0, 2], [0, 1]], float)
+    first, second = square[:5], np.concatenate([square[4:], square[:1]])
+    parts = [Chain("silhouette", False, p, np.zeros((len(p), 2)), np.zeros((len(p), 3)), 1) for p in (first, second)]
+    (joined,) = stitch_chains(parts)
+    assert joined.closed
+    np.testing.assert_array_equal(joined.xy, square)
+    other = Chain("border:u0", False, second, np.zeros((len(second), 2)), np.zeros((len(second), 3)), 1)
+    assert len(stitch_chains([parts[0], other])) == 2  # different kinds stay apart
