@@ -43,6 +43,8 @@ def cmd_render(args) -> int:
         print(f"  {node:<32} {bits}")
     if report.written:
         print(f"  wrote {len(report.written)} output files, e.g. {report.written[-1]}")
+    for sheet in report.sheets:
+        print(f"  contact sheet: {sheet}")
     for failure in report.failures:
         print(f"celtex: error: {failure}", file=sys.stderr)
     return EXIT_NODE_FAILED if report.failures else EXIT_OK

@@ -30,6 +30,7 @@ class RunReport:
     outcomes: dict[str, Outcome]
     plan: Plan
     written: list[Path] = field(default_factory=list)
+    sheets: list[Path] = field(default_factory=list)
     seconds: float = 0.0
 
     @property
@@ -149,6 +150,35 @@ def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome],
     return written
 
 
+def write_sheets(shot: Shot, out_dir: Path | None) -> list[Path]:
+    """Stack every frame's file of each output that names a ``sheet`` into one image, top to
+    bottom in frame order (frames not rendered yet are left out)."""
+    import numpy as np
+    import OpenImageIO as oiio
+
+    written = []
+    for out in (o for o in shot.outputs if o.sheet):
+        frames = [p for f in shot.frames if (p := shot.output_path(out, f, out_dir)).exists()]
+        if not frames:
+            continue
+        images = [oiio.ImageBuf(str(p)).get_pixels(oiio.UINT8) for p in frames]
+        width = max(i.shape[1] for i in images)
+        channels = max(i.shape[2] for i in images)
+        padded = [np.pad(i, ((0, 0), (0, width - i.shape[1]), (0, channels - i.shape[2])), constant_values=255)
+                  for i in images]
+        sheet = np.ascontiguousarray(np.concatenate(padded, axis=0))
+        dest = shot.output_path(out, None, out_dir)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:8]}{dest.suffix}")
+        buf = oiio.ImageBuf(oiio.ImageSpec(sheet.shape[1], sheet.shape[0], sheet.shape[2], oiio.UINT8))
+        buf.set_pixels(oiio.ROI(), sheet)
+        if not buf.write(str(tmp)):
+            raise OSError(f"cannot write the sheet {dest}: {buf.geterror()}")
+        os.replace(tmp, dest)
+        written.append(dest)
+    return written
+
+
 def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int = 1, out_dir: Path | None = None,
            progress: bool = True, explain=None) -> RunReport:
     """Plan and run ``frames`` of ``shot``; ``explain(line)`` receives a line per node and frame."""
@@ -164,6 +194,7 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int = 1, out
     outcomes = run_serial(shot, tasks, cache, bar) if workers <= 1 else run_pool(shot, tasks, cache, bar, workers)
     report = RunReport(outcomes, plan)
     report.written = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
+    report.sheets = write_sheets(shot, out_dir)
     if explain is not None:
         for frame, keys in sorted(plan.keys.items()):
             for node, key in keys.items():

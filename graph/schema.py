@@ -32,7 +32,8 @@ SHOT_PRIMS = [
      "A terminal output: the node output named by `source` is also written to `path` "
      "(#### or %04d replaced by the frame number).",
      ['uniform asset path (\n        doc = "Frame-numbered output file, relative to the layer that authors it."\n    )',
-      'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )']),
+      'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )',
+      'uniform asset sheet (\n        doc = "Optional: an image stacking every frame\'s output top to bottom (a contact sheet), written after each render."\n    )']),
 ]
 
 

@@ -60,6 +60,7 @@ class ShotOutput:
     node: str
     output: str
     path: str
+    sheet: str | None = None  # an image stacking every frame's output (a contact sheet)
 
 
 @dataclass
@@ -99,8 +100,9 @@ class Shot:
         return [p.name for p in node.type.params if p.type != "prim"
                 and (a := node.prim.GetAttribute(f"inputs:{p.name}")) and a.GetNumTimeSamples() > 1]
 
-    def output_path(self, out: ShotOutput, frame: float, out_dir: Path | None = None) -> Path:
-        path = frame_path(out.path, frame)
+    def output_path(self, out: ShotOutput, frame: float | None, out_dir: Path | None = None) -> Path:
+        """Where a terminal output goes for ``frame`` (its sheet when ``frame`` is None)."""
+        path = frame_path(out.path, frame) if frame is not None else out.sheet
         if out_dir is not None:
             path = os.path.join(out_dir, os.path.relpath(path, self.path.parent))
         return Path(path)
@@ -192,8 +194,12 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
         if not asset or not asset.path:
             problems.append(f"{where}.path is empty")
             continue
-        outputs.append(ShotOutput(child.GetName(), node_path, output,
-                                  os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), asset.path)))
+        sheet_attr = child.GetAttribute("sheet")
+        sheet = sheet_attr.Get() if sheet_attr and sheet_attr.HasAuthoredValue() else None
+        outputs.append(ShotOutput(
+            child.GetName(), node_path, output,
+            os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), asset.path),
+            os.path.join(authoring_layer_dir(sheet_attr, Usd.TimeCode.Default()), sheet.path) if sheet and sheet.path else None))
     if problems:
         raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
     order = _topological_order(resolved)

@@ -9,6 +9,7 @@ runs it, a thin node class adapting files to those functions. :func:`register` i
 def register(registry) -> None:
     """Register celtex's own node types with the engine's registry."""
     from celtex.nodes.composite import CompositeNode
+    from celtex.nodes.contact_sheet import ContactRowNode
     from celtex.nodes.fit import FitNode
     from celtex.nodes.ghostbust import GhostbustNode
     from celtex.nodes.render import RenderNode
@@ -19,5 +20,5 @@ def register(registry) -> None:
     from celtex.nodes.warp import WarpNode
 
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
-                      WarpNode, RenderNode, CompositeNode):
+                      WarpNode, RenderNode, CompositeNode, ContactRowNode):
         registry.register(node_type)

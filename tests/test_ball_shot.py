@@ -53,7 +53,7 @@ def alpha_edge(alpha: np.ndarray) -> np.ndarray:
 
 def test_first_and_last_frames_render_and_the_texture_sits_on_the_drawn_outline(ball, capsys):
     statuses = explain(ball, capsys, "1,12")
-    assert all(s == "computed" for s in statuses.values()) and len(statuses) == 20
+    assert all(s == "computed" for s in statuses.values()) and len(statuses) == 22
     cache = ball.parent / ".celtex" / "cache"
     for frame in (1, 12):
         preview = read_image(ball.parent / "render" / f"ball.{frame:04d}.png")
@@ -81,7 +81,7 @@ def test_second_render_computes_nothing_and_one_stroke_edit_recomputes_only_its_
     markers.GetRootLayer().Save()
     statuses = explain(ball, capsys, "1-3")
     recomputed = {k for k, s in statuses.items() if s == "computed"}
-    assert recomputed == {(2, n) for n in ("Trace", "FitDrawing", "Warp", "Render", "Composite")}
+    assert recomputed == {(2, n) for n in ("Trace", "FitDrawing", "Warp", "Render", "Composite", "ContactRow")}
 
 
 def test_a_damaged_scan_fails_its_frame_naming_node_frame_and_file(ball, capsys, testdata):
@@ -92,3 +92,12 @@ def test_a_damaged_scan_fails_its_frame_naming_node_frame_and_file(ball, capsys,
     err = capsys.readouterr().err
     assert "node /Graph/Scan (scan) failed at frame 2 reading" in err and "0002.png" in err
     assert (ball.parent / "render" / "ball.0001.exr").exists()
+
+
+def test_the_contact_sheet_stacks_one_row_per_rendered_frame(ball, capsys):
+    assert main(["render", str(ball), "--frames", "1-2", "--quiet"]) == 0
+    row = read_image(ball.parent / "render" / "contact" / "ball_row.0001.png")
+    sheet = read_image(ball.parent / "render" / "ball_contact_sheet.png")
+    assert row.pixels.shape[1] == 4 * 480 + 3 * 4  # four panels and their gaps
+    assert sheet.pixels.shape[:2] == (2 * row.pixels.shape[0], row.pixels.shape[1])
+    assert "contact sheet:" in capsys.readouterr().out

@@ -1,0 +1,123 @@
+"""Contact sheets: per frame, the drawing | the model with its markers | the warped textured
+model | the final frame, side by side, so an artist reviews a shot at a glance.
+
+:class:`ContactRowNode` makes one frame's row (a PNG); :func:`assemble_contact_sheet` stacks
+the rows of a shot's frames into one sheet (``celtex render`` does it when the shot has an
+output fed by a contact_row node).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.errors import BadInput
+from celtex.nodes.composite import over, preview
+from celtex.nodes.curves import read_markers
+from celtex.nodes.imageio import ImageReadError, read_image, write_png8
+from celtex.nodes.node_io import MARKERS_ROOT, open_layer_stage, read_passes
+
+MODEL_MARKER_COLOUR = (0.9, 0.1, 0.1)
+DRAWING_MARKER_COLOUR = (0.1, 0.35, 1.0)
+
+
+def draw_polyline(image: np.ndarray, points: np.ndarray, colour, *, width: float = 1.5, closed: bool = False) -> None:
+    """Paint an antialiased polyline (N, 2) in image space onto an (H, W, 3) image, in place.
+
+    Each segment is sampled every 0.25 px and every sample paints a disc of ``width`` with a
+    one-pixel soft edge; coverage is the maximum over samples, so overlaps do not darken.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if closed:
+        points = np.concatenate([points, points[:1]])
+    seg = np.diff(points, axis=0)
+    steps = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=1) / 0.25)).astype(int)
+    t = np.concatenate([np.arange(n) / n for n in steps])
+    start = np.repeat(points[:-1], steps, axis=0)
+    samples = np.concatenate([start + t[:, None] * np.repeat(seg, steps, axis=0), points[-1:]])
+    H, W = image.shape[:2]
+    reach = int(np.ceil(width / 2 + 1))
+    offsets = np.arange(-reach, reach + 1)
+    cx = np.floor(samples[:, 0]).astype(int)[:, None, None] + offsets[None, None, :]
+    cy = np.floor(samples[:, 1]).astype(int)[:, None, None] + offsets[None, :, None]
+    dist = np.hypot(cx + 0.5 - samples[:, 0, None, None], cy + 0.5 - samples[:, 1, None, None])
+    alpha = np.clip(width / 2 + 0.5 - dist, 0.0, 1.0)
+    cx, cy = np.broadcast_arrays(cx, cy)
+    inside = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H) & (alpha > 0)
+    coverage = np.zeros((H, W))
+    np.maximum.at(coverage, (cy[inside], cx[inside]), alpha[inside])
+    image[...] = image * (1 - coverage[..., None]) + np.asarray(colour) * coverage[..., None]
+
+
+def uv_panel(passes: dict[str, np.ndarray]) -> np.ndarray:
+    """The uv-image shown as colours (R, G) = (u, v), blue = id, on grey (paper Figure 3b)."""
+    covered = passes["id"] > 0
+    panel = np.full(passes["u"].shape + (3,), 0.25)
+    rgb = np.stack([passes["u"] % 1.0, passes["v"] % 1.0, np.minimum(passes["id"] / 4.0, 1.0)], axis=-1)
+    panel[covered] = rgb[covered]
+    return panel
+
+
+def on_grey(rgba_display: np.ndarray) -> np.ndarray:
+    """Straight-alpha display RGBA over a light grey card."""
+    alpha = rgba_display[..., 3:4]
+    return rgba_display[..., :3] * alpha + 0.8 * (1 - alpha)
+
+
+def contact_row(panels: Sequence[np.ndarray], *, gap: int = 4) -> np.ndarray:
+    """Panels (H, W, 3) side by side with a dark gap between them."""
+    height = max(p.shape[0] for p in panels)
+    spacer = np.full((height, gap, 3), 0.1)
+    row = []
+    for panel in panels:
+        row += [panel, spacer]
+    return np.concatenate(row[:-1], axis=1)
+
+
+class ContactRowNode(NodeType):
+    """One frame's row of a contact sheet, for review."""
+
+    name = "contact_row"
+    version = 1
+    doc = "Drawing | model with model (red) and drawing (blue) markers | warped textured model | final frame."
+    inputs = (
+        Input("ink", "exr", "the drawing's ink matte"),
+        Input("uv", "exr", "the uv-image of the model"),
+        Input("model_markers", "usd", "the model markers the warp used"),
+        Input("drawing_markers", "usd", "the drawing markers"),
+        Input("layers", "exr", "the rendered layers", multiple=True),
+        Input("frame", "exr", "the composited frame"),
+    )
+    params = (Param("scale", "float", 1.0, "panel size relative to the shot's resolution", range=(0.1, 1.0)),)
+    outputs = (Output("row", "png", "the row: four panels side by side"),)
+
+    def compute(self, ctx) -> None:
+        try:
+            ink = read_image(ctx.inputs["ink"][0]).pixels
+            layers = [read_image(p) for p in ctx.inputs["layers"]]
+            frame = read_image(ctx.inputs["frame"][0]).pixels
+        except ImageReadError as exc:
+            raise BadInput(exc.message, file=str(exc.path)) from None
+        drawing = np.repeat(1.0 - ink[..., 3:4], 3, axis=2)  # the ink, black on white
+        passes, _ = read_passes(ctx.inputs["uv"][0], ("u", "v", "id"))
+        model = uv_panel(passes)
+        for path, colour in ((ctx.inputs["model_markers"][0], MODEL_MARKER_COLOUR),
+                             (ctx.inputs["drawing_markers"][0], DRAWING_MARKER_COLOUR)):
+            for marker in read_markers(open_layer_stage(path), MARKERS_ROOT):
+                xy = marker.evaluate(np.linspace(0.0, 1.0, 32 * marker.n_control, endpoint=not marker.closed))
+                draw_polyline(model, xy, colour, closed=marker.closed)
+                if colour == DRAWING_MARKER_COLOUR:
+                    draw_polyline(drawing, xy, colour, width=1.0, closed=marker.closed)
+        beauty = np.zeros_like(frame)
+        for layer in layers:
+            beauty = over(np.stack([layer.channel(c) for c in "RGBA"], axis=-1), beauty)
+        warped, final = on_grey(preview(beauty)), on_grey(preview(frame))
+        row = contact_row([drawing, model, warped, final])
+        scale = ctx.params["scale"]
+        if scale < 1.0:
+            step = int(round(1 / scale))
+            row = row[::step, ::step]
+        write_png8(ctx.output("row"), row)
+
