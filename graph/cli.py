@@ -126,6 +126,35 @@ def cmd_cache(args) -> int:
     return EXIT_OK
 
 
+def cmd_new(args) -> int:
+    from .new_shot import new_shot
+
+    resolution = None
+    if args.resolution:
+        try:
+            resolution = tuple(int(v) for v in args.resolution.lower().split("x"))
+        except ValueError:
+            resolution = ()
+        if len(resolution) != 2:
+            print(f"celtex: --resolution takes WxH, e.g. 1920x1080, not {args.resolution!r}", file=sys.stderr)
+            return EXIT_USAGE
+    shot = new_shot(Path(args.shot_dir), model=Path(args.model), camera=Path(args.camera), art=args.art,
+                    texture=Path(args.texture), frames=args.frames, plate=Path(args.plate) if args.plate else None,
+                    resolution=resolution, model_prim=args.model_prim, camera_prim=args.camera_prim)
+    print(f"celtex: new shot {shot}\n  add the strokes and marker pairs to {shot.parent / 'markers.usda'}, "
+          f"then: celtex render {shot}")
+    return EXIT_OK
+
+
+def cmd_contact_sheet(args) -> int:
+    from .execute import write_sheets
+
+    shot = load_shot(args.shot, cache_dir=args.cache)
+    for sheet in write_sheets(shot, args.out):
+        print(f"contact sheet: {sheet}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="celtex", description="Texture mapping for cel animation, as a cached node graph.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -151,6 +180,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = shot_command("graph", "print the shot's node graph")
     p.add_argument("--dot", action="store_true", help="write Graphviz text")
     p.set_defaults(func=cmd_graph)
+    p = shot_command("contact-sheet", "stack the rendered frames of the shot's sheet outputs again")
+    p.add_argument("--out", type=Path, help="the folder the frames were rendered under (render --out)")
+    p.set_defaults(func=cmd_contact_sheet)
+    p = sub.add_parser("new", help="start a new shot from celtex's standard graph layer")
+    p.add_argument("shot_dir", help="the folder to create the shot in")
+    p.add_argument("--model", required=True, help="USD layer with the textured model (a UsdGeom.Mesh with primvars:st)")
+    p.add_argument("--camera", required=True, help="USD layer with the shot camera (a UsdGeom.Camera)")
+    p.add_argument("--art", required=True, help="the scanned drawings, frame-numbered: 'art/####.png'")
+    p.add_argument("--texture", required=True, help="the model's texture image")
+    p.add_argument("--frames", required=True, help="the frame range, e.g. 1-24")
+    p.add_argument("--plate", help="background plate image")
+    p.add_argument("--resolution", help="WxH (default: the size of the first drawing)")
+    p.add_argument("--model-prim", help="the mesh prim (default: the first Mesh in the model layer)")
+    p.add_argument("--camera-prim", help="the camera prim (default: the first Camera in the camera layer)")
+    p.set_defaults(func=cmd_new)
     sub.add_parser("nodes", help="list every node type with its parameters").set_defaults(func=cmd_nodes)
     p = sub.add_parser("schema", help="generate the USD codeless schema from the node declarations")
     from celtex.schemas import SCHEMA_DIR

@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import os
 from importlib.metadata import entry_points
+from pathlib import Path
 
 from .declare import NodeType
 
@@ -25,6 +26,8 @@ class Registry:
     def __init__(self) -> None:
         self._types: dict[str, type[NodeType]] = {}
         self._origin: dict[str, str] = {}
+        #: The graph layer ``celtex new`` starts a shot from (celtex.nodes sets it).
+        self.standard_graph: Path | None = None
 
     def register(self, node_type: type[NodeType], *, origin: str = "") -> None:
         node_type.check_declaration()

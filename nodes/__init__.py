@@ -6,6 +6,9 @@ runs it, a thin node class adapting files to those functions. :func:`register` i
 """
 
 
+from pathlib import Path
+
+
 def register(registry) -> None:
     """Register celtex's own node types with the engine's registry."""
     from celtex.nodes.composite import CompositeNode
@@ -22,3 +25,4 @@ def register(registry) -> None:
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
                       WarpNode, RenderNode, CompositeNode, ContactRowNode):
         registry.register(node_type)
+    registry.standard_graph = Path(__file__).resolve().parent / "standard_graph.usda"
