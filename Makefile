@@ -37,8 +37,8 @@ $(STAMP): pyproject.toml
 
 demo: setup
 	$(VENV)/bin/celtex render sample_shots/ball/shot.usda --workers 2
-	@echo "frames:        sample_shots/ball/render/"
-	@echo "contact sheet: sample_shots/ball/render/contact_sheet.png"
+	@echo "frames:        sample_shots/ball/render/ball.####.exr (scene-linear) and ball.####.png (preview)"
+	@echo "contact sheet: sample_shots/ball/render/ball_contact_sheet.png"
 
 test: setup
 	$(PY) -m pytest
