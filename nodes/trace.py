@@ -318,9 +318,11 @@ class TraceNode(NodeType):
         stage = new_layer_stage(ctx.output("traces"))
         UsdGeom.Scope.Define(stage, TRACES_ROOT)
         for name, (xy, closed) in read_strokes(ctx.stage(), ctx.params["strokes"], ctx.frame).items():
+            distinct = len(np.unique(xy, axis=0))
+            if distinct < 2:  # checked before closing: a closed one-point stroke is no curve either
+                raise BadInput(f"stroke {ctx.params['strokes']}/{name} has {distinct} distinct point(s) "
+                               f"at frame {ctx.frame:g}; a stroke needs two")
             stroke = np.concatenate([xy, xy[:1]]) if closed else xy
-            if len(stroke) < 2:
-                raise BadInput(f"stroke {name!r} has one point at frame {ctx.frame:g}; a stroke needs two")
             result = trace_stroke(coverage, stroke, band_radius=ctx.params["band_radius"],
                                   snap_radius=ctx.params["snap_radius"], cost=cost)
             chain = result.chain[:-1] if closed and len(result.chain) > 2 else result.chain
