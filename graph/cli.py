@@ -36,7 +36,8 @@ def cmd_render(args) -> int:
         print(f"celtex: frames {outside} are outside the shot's range {shot.frames[0]}-{shot.frames[-1]}", file=sys.stderr)
         return EXIT_USAGE
     report = render(shot, frames, cache, workers=args.workers, out_dir=args.out,
-                    progress=not args.quiet, explain=print if args.explain else None)
+                    progress=not args.quiet, explain=print if args.explain else None,
+                    scheduler=args.scheduler, batch=args.batch, retries=args.retries)
     print(f"celtex: {len(frames)} frames of {shot.path.name} in {report.seconds:.1f} s; cache {cache.root}")
     for node, counts in report.counts().items():
         bits = ", ".join(f"{counts[s]} {s}" for s in ("computed", "cached", "failed", "skipped") if counts[s])
@@ -169,10 +170,15 @@ def build_parser() -> argparse.ArgumentParser:
         p = shot_command(name, help_text)
         if name == "render":
             p.add_argument("--frames", help="frames to render, e.g. 1-23,30-40x2 (default: the shot's range)")
-            p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+            p.add_argument("--workers", type=int, help="local worker processes (default 1; with --scheduler dask, one per core)")
+            p.add_argument("--scheduler", metavar="dask|tcp://HOST:PORT",
+                           help="run on Dask distributed: a local cluster (dask) or an existing scheduler's address")
+            p.add_argument("--batch", type=int, metavar="N", help="with --scheduler: N frames per Dask task (default: one task per node and frame)")
+            p.add_argument("--retries", type=int, default=0, metavar="N",
+                           help="with --scheduler: run a task lost with a dying worker (or that raised) again up to N times")
         else:
             p.add_argument("frame", type=int)
-            p.set_defaults(workers=1)
+            p.set_defaults(workers=1, scheduler=None, batch=None, retries=0)
         p.add_argument("--explain", action="store_true", help="say for every node and frame whether it was computed or found, and why")
         p.add_argument("--out", type=Path, help="write terminal outputs under this folder instead of beside the shot")
         p.add_argument("--quiet", action="store_true", help="no progress bar")

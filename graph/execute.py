@@ -73,8 +73,10 @@ class Progress:
         self.stream.flush()
 
 
-def run_serial(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress) -> dict[str, Outcome]:
-    outcomes: dict[str, Outcome] = {}
+def run_serial(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress,
+               upstream: dict[str, Outcome] | None = None) -> dict[str, Outcome]:
+    """Run ``tasks`` in order in this process; ``upstream`` holds outcomes of tasks run elsewhere."""
+    outcomes: dict[str, Outcome] = dict(upstream or {})
     for task in tasks:
         if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
             outcome = Outcome(task.key, task.node, task.frame, "skipped")
@@ -82,7 +84,7 @@ def run_serial(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress) 
             outcome = run_task(shot, task, cache)
         outcomes[task.key] = outcome
         progress.update(outcome)
-    return outcomes
+    return {task.key: outcomes[task.key] for task in tasks}
 
 
 _WORKER: dict = {}
@@ -179,9 +181,16 @@ def write_sheets(shot: Shot, out_dir: Path | None) -> list[Path]:
     return written
 
 
-def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int = 1, out_dir: Path | None = None,
-           progress: bool = True, explain=None) -> RunReport:
-    """Plan and run ``frames`` of ``shot``; ``explain(line)`` receives a line per node and frame."""
+def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None = 1, out_dir: Path | None = None,
+           progress: bool = True, explain=None, scheduler: str | None = None, batch: int | None = None,
+           retries: int = 0) -> RunReport:
+    """Plan and run ``frames`` of ``shot``; ``explain(line)`` receives a line per node and frame.
+
+    Without ``scheduler`` the tasks run in this process or a pool of ``workers`` processes;
+    with it on Dask (``"dask"`` for a local cluster, or a scheduler address), ``batch``
+    frames per Dask task, a task lost with its worker run again up to ``retries`` times
+    (see :mod:`celtex.graph.farm`).
+    """
     plan = make_plan(shot, frames, cache)
     history = History(cache.root / "history.sqlite")
     previous = {}
@@ -191,7 +200,14 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int = 1, out
     tasks = list(plan.tasks.values())
     bar = Progress(len(tasks), enabled=progress)
     start = time.perf_counter()
-    outcomes = run_serial(shot, tasks, cache, bar) if workers <= 1 else run_pool(shot, tasks, cache, bar, workers)
+    if scheduler is not None:
+        from .farm import run_dask
+
+        outcomes = run_dask(shot, plan, cache, bar, scheduler=scheduler, workers=workers, batch=batch, retries=retries)
+    elif (workers or 1) <= 1:
+        outcomes = run_serial(shot, tasks, cache, bar)
+    else:
+        outcomes = run_pool(shot, tasks, cache, bar, workers)
     report = RunReport(outcomes, plan)
     report.written = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
     report.sheets = write_sheets(shot, out_dir)
