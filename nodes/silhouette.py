@@ -448,16 +448,18 @@ def find_chains(
     return stitch_chains(chains)
 
 
-def stitch_chains(chains: list[Chain]) -> list[Chain]:
+def stitch_chains(chains: list[Chain], *, spur_edges: int = 2) -> list[Chain]:
     """Join open chains of one label and texture id where one ends on the corner the next
     starts from, and close a chain that ends where it starts — where that corner is no
     junction (exactly one chain ends and one starts there; a pinch stays split).
 
     Linking by colour breaks a chain where (u, v) jumps along it although the outline goes
-    on — at a sphere's pole on its silhouette, u takes every value at one point. The corner
-    is shared, so the outline is one curve (§4.1: chains are the connected components).
+    on — at a sphere's pole on its silhouette, u takes every value at one point — and where
+    the outline grazes a uv seam it leaves spurs of one or two pixel boundaries. Spurs of at
+    most ``spur_edges`` edges are dropped first; then the corners are shared, so the outline
+    is one curve (§4.1: chains are the connected components).
     """
-    chains = list(chains)
+    chains = [c for c in chains if c.closed or len(c.xy) > spur_edges + 1]
     while True:
         ends = Counter(tuple(c.xy[-1]) for c in chains if not c.closed)
         starts = Counter(tuple(c.xy[0]) for c in chains if not c.closed)
@@ -481,7 +483,7 @@ class SilhouetteNode(NodeType):
     """CLASSIFY over the uv-image and the chains of its connected components (§4.1)."""
 
     name = "silhouette"
-    version = 1
+    version = 2  # 2: chains stitched at shared corners, seam spurs dropped
     doc = "Find the visible silhouette and border chains of a uv-image (§4.1, CLASSIFY)."
     inputs = (Input("uv", "exr", "the uv-image from uv_render"),)
     params = (

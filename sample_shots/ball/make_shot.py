@@ -85,18 +85,25 @@ def make_art(frame: int) -> np.ndarray:
 
 
 def make_texture(size: int = 512) -> np.ndarray:
-    """A hand-painted-looking beach ball: six coloured gores in u, white caps at the poles."""
+    """A hand-painted-looking beach ball: six coloured gores in u, white caps at the poles.
+
+    Gore edges and the caps' rims wander a little, as a brush would leave them, and the paint
+    has a faint grain; a small valve sits on the north cap.
+    """
     v, u = np.mgrid[0:size, 0:size] / size
     v = 1.0 - v  # image row 0 is the top of the texture: v = 1
     colours = np.array([[0.85, 0.12, 0.1], [0.98, 0.85, 0.15], [0.1, 0.35, 0.8],
                         [0.95, 0.95, 0.92], [0.1, 0.6, 0.3], [0.95, 0.5, 0.1]])
     rng = np.random.default_rng(7)
-    brush = 0.012 * np.sin(2 * np.pi * (v * 9 + rng.uniform()))  # painted, slightly uneven edges
-    gore = np.floor(((u + brush) % 1.0) * 6).astype(int)
-    tex = colours[gore]
-    cap = (v < 0.1) | (v > 0.9)
+    phase = rng.uniform(0, 2 * np.pi, 4)
+    brush = 0.006 * np.sin(2 * np.pi * 2 * v + phase[0]) + 0.003 * np.sin(2 * np.pi * 5 * v + phase[1])
+    tex = colours[np.floor(((u + brush) % 1.0) * 6).astype(int) % 6]
+    rim = 0.015 * np.sin(2 * np.pi * 3 * u + phase[2]) + 0.006 * np.sin(2 * np.pi * 7 * u + phase[3])
+    cap = (v < 0.12 + rim) | (v > 0.88 - rim)
     tex[cap] = [0.97, 0.97, 0.95]
-    grain = rng.normal(0, 0.015, (size, size, 1))
+    valve = (v > 0.955) & (np.abs(u - 0.3) < 0.04)
+    tex[valve] = [0.75, 0.75, 0.78]
+    grain = rng.normal(0, 0.012, (size, size, 1))
     return np.clip(tex + grain, 0, 1)
 
 
@@ -132,11 +139,12 @@ def write_layers() -> None:
     radius = RADIUS_PX * CAMERA_Z / FOCAL_PX
     model = Usd.Stage.CreateNew(str(HERE / "model.usda"))
     xform = UsdGeom.Xform.Define(model, "/Model")
-    translate, rotate = xform.AddTranslateOp(), xform.AddRotateZOp()
+    translate, roll = xform.AddTranslateOp(), xform.AddRotateZOp()
+    xform.AddRotateXOp().Set(35.0)  # the ball's pole tipped towards the camera, so its caps show
     for f in FRAMES:
         c = world_centre(f)
         translate.Set(Gf.Vec3d(*c), f)
-        rotate.Set(-np.degrees(c[0] / radius), f)  # rolling without slipping
+        roll.Set(-np.degrees(c[0] / radius), f)  # rolling without slipping
     write_usd_mesh(model, "/Model/Mesh", uv_sphere(radius, 48, 24))
     model.GetRootLayer().Save()
 
