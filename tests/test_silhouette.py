@@ -185,3 +185,15 @@ def test_chains_broken_where_colour_jumps_are_stitched_at_a_shared_corner():
     np.testing.assert_array_equal(joined.xy, square)
     other = Chain("border:u0", False, second, np.zeros((len(second), 2)), np.zeros((len(second), 3)), 1)
     assert len(stitch_chains([parts[0], other])) == 2  # different kinds stay apart
+
+
+def test_seam_spurs_are_dropped_so_the_outline_closes():
+    from celtex.nodes.curves import Chain
+    from celtex.nodes.silhouette import stitch_chains
+
+    square = np.array([[0, 0], [1, 0], [2, 0], [2, 1], [2, 2], [1, 2], [0, 2], [0, 1]], float)
+    first, second = square[:5], np.concatenate([square[4:], square[:1]])
+    spur = np.array([[3, 2], [2, 2]], float)  # one pixel boundary ending on the outline's corner
+    parts = [Chain("silhouette", False, p, np.zeros((len(p), 2)), np.zeros((len(p), 3)), 1) for p in (first, spur, second)]
+    (joined,) = stitch_chains(parts)
+    assert joined.closed and len(joined.xy) == 8
