@@ -1,0 +1,214 @@
+"""The quality yardstick: texture coordinates against ground truth (paper §3, §5, §6).
+
+    .venv/bin/python bench/quality.py --case curl [--figure bench/results/quality_curl.png]
+
+For a case of truth_cases.py the *drawing* is the deformed model: its uv-image is the truth,
+and its silhouette and border markers — found, fitted and ghostbusted by celtex's own
+find_chains, fit_chain and ghostbust (§4.1–4.3) — are the drawing markers. Each is paired
+with the curve on the *undeformed* model through the same st (for a border, the model's own
+border; for a fold or a silhouette that the crude model lacks there, the extra marker an
+artist would add by §6.3), so every method gets the same, exact correspondences and the
+figures measure how each fills in between the markers. The drawing is then textured from
+the undeformed model by
+
+- ``celtex world`` / ``celtex surface``: warp_mesh_points (§5, §6.4) with world-space or
+  surface distance, the warped model rendered z-buffered (forward mapping, §5.3);
+- ``TPS``: a thin-plate spline image warp of the undeformed model's uv-image;
+- ``Beier-Neely``: field morphing of that uv-image on the markers' polylines.
+
+Inside the drawing's outline (the truth's coverage) it reports the mean and 95th percentile
+of |st − st_true| (st units: 0.01 is 1 % of the texture's width), the share of pixels whose
+texture comes from the wrong side of a fold — the truth model's face seen at that st faces
+the other way (front against back) from the one seen at the true st — and the coverage
+error: pixels covered by exactly one of the estimate and the outline, over the outline's
+area. Prints one JSON line; ``--figure`` also writes the pictures.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+from dataclasses import replace  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator  # noqa: E402
+from scipy.spatial import cKDTree  # noqa: E402
+
+import image_warps  # noqa: E402
+from timing import emit, timed  # noqa: E402
+from truth_cases import CASES, TruthCase  # noqa: E402
+
+from celtex.nodes.fit import fit_chain  # noqa: E402
+from celtex.nodes.ghostbust import ghostbust  # noqa: E402
+from celtex.nodes.mesh import TriMesh, border_labels  # noqa: E402
+from celtex.nodes.silhouette import find_chains  # noqa: E402
+from celtex.nodes.uv_render import render_uv_image  # noqa: E402
+from celtex.nodes.warp import MarkerPairSamples, pair_samples_from_polylines, warp_mesh_points  # noqa: E402
+
+SAMPLES = 256  # per marker, the warp node's default
+METHODS = ("celtex world", "celtex surface", "TPS", "Beier-Neely")
+
+
+def st_to_points(mesh: TriMesh, periodic: tuple[bool, bool]):
+    """A function st (n, 2) -> 3-D points (n, 3) on ``mesh``, linear on the st triangulation
+    (nearest vertex outside its hull, e.g. a uv-sphere's corners at its poles)."""
+    linear, nearest = LinearNDInterpolator(mesh.st, mesh.points), NearestNDInterpolator(mesh.st, mesh.points)
+
+    def lookup(st: np.ndarray) -> np.ndarray:
+        st = st.copy()
+        st[:, list(np.flatnonzero(periodic))] %= 1.0
+        points = linear(st)
+        missing = ~np.isfinite(points).all(axis=1)
+        points[missing] = nearest(st[missing])
+        return points
+    return lookup
+
+
+def marker_pairs(case: TruthCase, truth: dict) -> list[MarkerPairSamples]:
+    """Drawing markers from the truth's uv-image, each paired with the undeformed model's
+    curve through the same st (see the module docstring)."""
+    chains = find_chains(truth, periodic=case.periodic, borders=border_labels(case.deformed))
+    markers = ghostbust([fit_chain(c, periodic=case.periodic) for c in chains], periodic=case.periodic)
+    on_model = st_to_points(case.model, case.periodic)
+    pairs = []
+    for k, marker in enumerate(markers):
+        t = np.linspace(0.0, 1.0, 4 * SAMPLES, endpoint=not marker.closed)
+        st = marker.evaluate_st(t)
+        P = on_model(st)
+        xy, _ = case.camera.project(P)
+        st[:, list(np.flatnonzero(case.periodic))] %= 1.0
+        pairs.append(pair_samples_from_polylines(f"{marker.label}#{k}", xy, P, st, marker.evaluate(t),
+                                                 samples=SAMPLES, closed=marker.closed, st_periodic=case.periodic))
+    return pairs
+
+
+def celtex_warp(case: TruthCase, pairs, distance: str) -> dict:
+    warped = warp_mesh_points(case.model.points, case.camera, pairs, triangles=case.model.triangles,
+                              distance=distance)
+    return render_uv_image(replace(case.model, points=warped), case.camera)
+
+
+def image_warp(case: TruthCase, pairs, source: dict, method: str) -> dict:
+    """Sample the undeformed model's uv-image ``source`` through a 2-D inverse warp."""
+    at = image_warps.pixel_centres(case.camera.width, case.camera.height)
+    if method == "TPS":
+        drawing = np.concatenate([p.drawing_xy[::2] for p in pairs])
+        model = np.concatenate([p.model_xy[::2] for p in pairs])
+        xy = image_warps.thin_plate_spline(drawing, model, at)
+    else:
+        dest, src = ([], []), ([], [])
+        for p in pairs:
+            step = max(1, round(image_warps.BN_SEGMENT_PX / _mean_spacing(p.drawing_xy)))
+            for lines, polyline in ((dest, p.drawing_xy), (src, p.model_xy)):
+                P, Q = image_warps.feature_lines(polyline, p.closed, step)
+                lines[0].append(P)
+                lines[1].append(Q)
+        xy = image_warps.field_morph(tuple(map(np.concatenate, dest)), tuple(map(np.concatenate, src)), at)
+    shape = (case.camera.height, case.camera.width)
+    return {name: values.reshape(shape) for name, values in image_warps.sample_nearest(source, xy).items()}
+
+
+def _mean_spacing(xy: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).mean())
+
+
+def facing_at(case: TruthCase):
+    """A function st (n, 2) -> bool (n,): whether the deformed model's triangle at that st faces
+    the camera (its counter-clockwise normal points at the eye)."""
+    mesh = case.deformed
+    corners = mesh.points[mesh.triangles]
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    eye = case.camera.camera_to_world[:3, 3]
+    front = np.einsum("tc,tc->t", normal, eye - corners.mean(axis=1)) > 0
+    tree = cKDTree(mesh.st[mesh.triangles].mean(axis=1))
+    return lambda st: front[tree.query(st)[1]]
+
+
+def metrics(case: TruthCase, truth: dict, estimate: dict, front) -> tuple[dict, np.ndarray, np.ndarray]:
+    """The yardstick's figures, the |Δst| map and the wrong-side map of one estimate."""
+    outline, covered = truth["id"] > 0, estimate["id"] > 0
+    both = outline & covered
+    d = np.stack([estimate["u"] - truth["u"], estimate["v"] - truth["v"]], axis=-1)
+    for axis in np.flatnonzero(case.periodic):
+        d[..., axis] = (d[..., axis] + 0.5) % 1.0 - 0.5
+    error = np.where(both, np.linalg.norm(d, axis=-1), np.nan)
+    st_true = np.stack([truth["u"][both], truth["v"][both]], axis=1)
+    st_est = np.stack([estimate["u"][both], estimate["v"][both]], axis=1)
+    wrong = np.zeros(outline.shape, bool)
+    wrong[both] = front(st_true) != front(st_est)
+    figures = {
+        "st_error_mean": float(np.nanmean(error)), "st_error_p95": float(np.nanpercentile(error, 95)),
+        "wrong_side": float(wrong.sum() / both.sum()),
+        "coverage_error": float(np.count_nonzero(outline ^ covered) / outline.sum()),
+        "outline_pixels": int(outline.sum()),
+    }
+    return figures, error, wrong
+
+
+def st_picture(image: dict) -> np.ndarray:
+    """A uv-image as colour: (u, v) in red and green, a 16 x 16 checker in blue, black outside."""
+    checker = (np.floor(image["u"] * 16) + np.floor(image["v"] * 16)) % 2
+    rgb = np.stack([image["u"] % 1.0, image["v"], 0.25 + 0.5 * checker], axis=-1)
+    return np.clip(rgb, 0, 1) * (image["id"] > 0)[..., None]
+
+
+def figure(path: Path, case: TruthCase, truth: dict, results: dict) -> None:
+    """Truth and each method's st (top) and |Δst| with wrong-side pixels in magenta (bottom)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    outline = (truth["id"] > 0).astype(float)
+    fig, axes = plt.subplots(2, 1 + len(results), figsize=(3.2 * (1 + len(results)), 5.0),
+                             layout="constrained")
+    axes[0, 0].imshow(st_picture(truth))
+    axes[0, 0].set_title("truth (deformed model)")
+    axes[1, 0].imshow(st_picture(results.pop("_model")))
+    axes[1, 0].set_title("undeformed model")
+    for col, (name, (estimate, figures, error, wrong)) in enumerate(results.items(), start=1):
+        axes[0, col].imshow(st_picture(estimate))
+        axes[0, col].contour(outline, levels=[0.5], colors="w", linewidths=0.6)
+        axes[0, col].set_title(name)
+        shown = axes[1, col].imshow(np.nan_to_num(error, nan=0.0), vmin=0, vmax=0.1, cmap="viridis")
+        axes[1, col].imshow(np.where(wrong[..., None], [1.0, 0.0, 1.0, 1.0], 0.0))
+        axes[1, col].contour(outline, levels=[0.5], colors="w", linewidths=0.6)
+        axes[1, col].set_title(f"|Δst| mean {figures['st_error_mean']:.3f}, wrong {figures['wrong_side']:.1%}",
+                               fontsize=8)
+    for ax in axes.ravel():
+        ax.set_axis_off()
+    fig.colorbar(shown, ax=axes[1, :], fraction=0.02, label="|Δst| (magenta: wrong side of a fold)")
+    fig.suptitle(f"{case.name}: {case.about}")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--case", choices=sorted(CASES), required=True)
+    parser.add_argument("--figure", type=Path, help="write the pictures to this PNG")
+    args = parser.parse_args()
+    case = CASES[args.case]()
+    truth = render_uv_image(case.deformed, case.camera)
+    source = render_uv_image(case.model, case.camera)
+    pairs = marker_pairs(case, truth)
+    front = facing_at(case)
+    results, out = {}, {}
+    for method in METHODS:
+        run = (lambda m=method: celtex_warp(case, pairs, m.split()[1])) if method.startswith("celtex") \
+            else (lambda m=method: image_warp(case, pairs, source, m))
+        seconds, estimate = timed(run)
+        figures, error, wrong = metrics(case, truth, estimate, front)
+        results[method] = (estimate, figures, error, wrong)
+        out[method] = {**figures, "seconds": seconds}
+    if args.figure:
+        figure(args.figure, case, truth, {"_model": source, **results})
+    emit({"case": case.name, "about": case.about, "markers": [p.name for p in pairs], "methods": out})
+
+
+if __name__ == "__main__":
+    main()
