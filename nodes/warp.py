@@ -41,8 +41,10 @@ from celtex.graph.errors import BadInput
 from . import surface_distance
 from .camera import Camera
 from .curves import MarkerCurve, read_markers
+from .mesh import TriMesh
 from .node_io import MARKERS_ROOT, new_layer_stage, open_layer_stage, read_periodic, shot_camera, shot_mesh
 from .surface_distance import SurfaceDistances
+from .surface_lift import lift_st
 
 Distance = Literal["world", "surface", "screen"]
 Method = Literal["fast", "reference"]
@@ -702,20 +704,40 @@ def warp_mesh_points(
     return camera.unproject(q, depth)
 
 
+#: A pair's ``celtex:model`` that starts so names a curve drawn on the model in parameter
+#: space (§6.3 extra markers and marker points) instead of a detected marker.
+ST_PREFIX = "st:"
+
+
 @dataclass(frozen=True)
 class PairSpec:
     """A marker pair authored in the markers layer (a prim under the pairs scope)."""
 
     name: str
-    model: str      # selector: "silhouette:0", "border:u0", "border:u0:1" ...
+    model: str      # selector: "silhouette:0", "border:u0", "border:u0:1" ..., or "st:<curve prim>"
     drawing: str    # name of the drawing marker (the stroke prim's name)
     weight: float
+    path: str = ""          # the pair prim
+    drawing_path: str = ""  # the stroke prim its celtex:drawing targets
+
+
+@dataclass(frozen=True, eq=False)
+class ModelPolyline:
+    """A model marker as a dense polyline: screen points ``xy`` (n, 2) and, under each, the
+    surface point ``P`` (n, 3) and its ``st`` (n, 2); ``closed`` for a loop."""
+
+    xy: np.ndarray
+    P: np.ndarray
+    st: np.ndarray
+    closed: bool
 
 
 def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
     """The marker pairs at a frame: children of ``pairs_path`` with ``celtex:model`` (a model
-    marker selector), ``celtex:drawing`` (a relationship to a stroke) and ``celtex:weight``.
-    A pair whose ``celtex:active`` is false at the frame is left out."""
+    marker selector), ``celtex:drawing`` (a relationship to a stroke) and ``celtex:weight``
+    (> 0, default 1). A pair whose ``celtex:active`` is false at the frame is left out; a
+    child with neither ``celtex:model`` nor ``celtex:drawing`` is no pair (a scope holding
+    the curves of §6.3's extra markers, say) and is passed over."""
     from pxr import Usd
 
     time = Usd.TimeCode(frame)
@@ -724,17 +746,22 @@ def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
         raise BadInput(f"marker pairs prim {pairs_path} does not exist")
     pairs = []
     for prim in root.GetChildren():
+        model = prim.GetAttribute("celtex:model")
+        rel = prim.GetRelationship("celtex:drawing")
+        if not model and not rel:
+            continue
         active = prim.GetAttribute("celtex:active")
         if active and active.HasValue() and not active.Get(time):
             continue
-        model = prim.GetAttribute("celtex:model")
-        rel = prim.GetRelationship("celtex:drawing")
         targets = rel.GetTargets() if rel else []
         if not model or not model.Get(time) or len(targets) != 1:
             raise BadInput(f"marker pair {prim.GetPath()} needs celtex:model (e.g. \"silhouette:0\") and one celtex:drawing target")
-        weight = prim.GetAttribute("celtex:weight")
-        pairs.append(PairSpec(prim.GetName(), str(model.Get(time)), targets[0].name,
-                              float(weight.Get(time)) if weight and weight.HasValue() else 1.0))
+        attr = prim.GetAttribute("celtex:weight")
+        weight = float(attr.Get(time)) if attr and attr.HasValue() else 1.0
+        if not (np.isfinite(weight) and weight > 0.0):
+            raise BadInput(f"marker pair {prim.GetPath()}: celtex:weight must be a positive number, got {weight:g}")
+        pairs.append(PairSpec(prim.GetName(), str(model.Get(time)), targets[0].name, weight,
+                              str(prim.GetPath()), str(targets[0])))
     return pairs
 
 
@@ -745,7 +772,8 @@ def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: fl
     candidates = sorted((m for m in markers if m.label == label), key=lambda m: -_length(m))
     if int(index) >= len(candidates):
         found = ", ".join(sorted({m.label for m in markers})) or "none"
-        raise BadInput(f"frame {frame:g}: no model marker {selector!r} ({len(candidates)} with label {label!r}; labels found: {found})")
+        raise BadInput(f"no model marker {selector!r} on frame {frame:g} ({len(candidates)} with label {label!r}; "
+                       f"labels found: {found})")
     return candidates[int(index)]
 
 
@@ -754,20 +782,120 @@ def _length(marker: MarkerCurve) -> float:
     return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
 
 
-def pair_samples(spec: PairSpec, model: MarkerCurve, drawing: MarkerCurve, *, samples: int,
+def read_curve_points(stage, path: str, pairs_path: str, frame: float, what: str) -> tuple[np.ndarray, bool]:
+    """The points (n, 2) of a linear ``BasisCurves`` at the frame (x, y; z ignored) and
+    whether it is closed (``wrap = "periodic"``): the st curve of an extra marker or the
+    one-point stroke of a marker point (§6.3).
+
+    It must lie under the pairs scope: the warp's cache key holds that scope's values (and
+    the model's, the camera's, its upstream markers'), so a curve elsewhere could change
+    without the warp noticing.
+    """
+    from pxr import Sdf, Usd, UsdGeom
+
+    if not Sdf.Path.IsValidPathString(path):
+        raise BadInput(f"{what}: {path!r} is not a prim path")
+    if not Sdf.Path(path).HasPrefix(Sdf.Path(pairs_path)):
+        raise BadInput(f"{what}: {path} must lie under the marker pairs scope {pairs_path} "
+                       "(the warp's cache key covers that scope, not prims elsewhere)")
+    prim = stage.GetPrimAtPath(path)
+    if not prim or not prim.IsA(UsdGeom.BasisCurves):
+        raise BadInput(f"{what}: {path} is not a BasisCurves prim")
+    curves = UsdGeom.BasisCurves(prim)
+    if curves.GetTypeAttr().Get() != UsdGeom.Tokens.linear:
+        raise BadInput(f"{what}: {path} must be a linear BasisCurves")
+    points = curves.GetPointsAttr().Get(Usd.TimeCode(frame))
+    xy = np.asarray(points if points is not None else [], dtype=np.float64).reshape(-1, 3)[:, :2]
+    if len(xy) == 0:
+        raise BadInput(f"{what}: {path} has no points on frame {frame:g}")
+    if not np.all(np.isfinite(xy)):
+        raise BadInput(f"{what}: {path} has NaN or infinite points on frame {frame:g}")
+    return xy, curves.GetWrapAttr().Get() == UsdGeom.Tokens.periodic
+
+
+def lifted_marker(name: str, st, closed: bool, mesh: TriMesh, camera: Camera, *, dense: int) -> ModelPolyline:
+    """An extra marker drawn on the model in parameter space (§6.3) as a model polyline.
+
+    The st polyline (its closing segment too when ``closed``) is resampled at ``dense``
+    points uniform in st arc length, lifted onto the undeformed mesh
+    (:func:`~celtex.nodes.surface_lift.lift_st`) and projected with the frame's camera, so it
+    enters :func:`pair_samples_from_polylines` like a detected marker. st is interpolated as
+    written: a curve crossing a periodic seam is written with u running past 1.
+    """
+    (st,) = _close(st) if closed else [st]
+    (st_dense,) = _arc_resample(st, [st], dense, closed, name, "model st")
+    P = lift_st(mesh, st_dense)
+    return ModelPolyline(camera.project(P)[0], P, st_dense, closed)
+
+
+def marker_point(spec: PairSpec, st, drawing_xy, mesh: TriMesh, camera: Camera) -> MarkerPointSamples:
+    """A §6.3 marker point: the model point at ``st`` (2,), lifted and projected, pinned to
+    the drawing point ``drawing_xy`` (2,) with one coordinate system (a translation)."""
+    P = lift_st(mesh, np.reshape(st, (1, 2)))
+    return MarkerPointSamples(spec.name, model_xy=camera.project(P)[0][0], model_P=P[0],
+                              drawing_xy=drawing_xy, weight=spec.weight)
+
+
+def pair_samples(spec: PairSpec, model: MarkerCurve | ModelPolyline, drawing: MarkerCurve, *, samples: int,
                  periodic: tuple[bool, bool]) -> MarkerPairSamples:
-    """Sample a model marker and its drawing marker densely and build the pair (§5.3)."""
+    """Sample a model marker (a detected one, or a lifted §6.3 extra marker) and its drawing
+    marker densely and build the pair (§5.3)."""
     if model.closed != drawing.closed:
         raise BadInput(f"marker pair {spec.name!r}: the model marker {spec.model!r} is "
                        f"{'closed' if model.closed else 'open'}, the drawing marker {spec.drawing!r} is not")
     dense = max(4 * samples, 512)
     t = np.linspace(0.0, 1.0, dense, endpoint=not model.closed)
+    if isinstance(model, MarkerCurve):
+        model = ModelPolyline(model.evaluate(t), model.evaluate_P(t), model.evaluate_st(t), model.closed)
     try:
         return pair_samples_from_polylines(
-            spec.name, model.evaluate(t), model.evaluate_P(t), model.evaluate_st(t), drawing.evaluate(t),
+            spec.name, model.xy, model.P, model.st, drawing.evaluate(t),
             samples=samples, weight=spec.weight, closed=model.closed, st_periodic=periodic)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
+
+
+def frame_markers(stage, specs: Sequence[PairSpec], pairs_path: str, frame: float, *,
+                  model_markers: Sequence[MarkerCurve], drawing_markers: dict[str, MarkerCurve],
+                  mesh: TriMesh, camera: Camera, samples: int, periodic: tuple[bool, bool]) -> list[Marker]:
+    """Every pair of a frame as warp markers (§5.2, §6.3).
+
+    A pair's model side is a detected marker (:func:`select_model_marker`) or, with
+    :data:`ST_PREFIX`, a linear BasisCurves of (u, v, 0) points under the pairs scope (its
+    path absolute, or relative to the pair prim): with two or more points an extra marker
+    (:func:`lifted_marker`), paired with its drawing marker like any other; with one point a
+    marker point (:func:`marker_point`), whose drawing side is a one-point stroke under the
+    pairs scope read as drawn (not traced: the trace snaps curves, not points).
+    """
+    from pxr import Sdf
+
+    markers: list[Marker] = []
+    for spec in specs:
+        where = f"marker pair {spec.path}"
+        try:
+            if spec.model.startswith(ST_PREFIX):
+                st_path = spec.model[len(ST_PREFIX):].strip()
+                if Sdf.Path.IsValidPathString(st_path):
+                    st_path = str(Sdf.Path(st_path).MakeAbsolutePath(Sdf.Path(spec.path)))
+                st, closed = read_curve_points(stage, st_path, pairs_path, frame, f"{where}: celtex:model")
+                if len(st) == 1:
+                    xy, _ = read_curve_points(stage, spec.drawing_path, pairs_path, frame,
+                                              f"{where}: the drawing point of a marker point")
+                    if len(xy) != 1:
+                        raise BadInput(f"{where}: a marker point's drawing stroke {spec.drawing_path} must have one "
+                                       f"point, it has {len(xy)} on frame {frame:g}")
+                    markers.append(marker_point(spec, st[0], xy[0], mesh, camera))
+                    continue
+                model = lifted_marker(spec.name, st, closed, mesh, camera, dense=max(4 * samples, 512))
+            else:
+                model = select_model_marker(model_markers, spec.model, frame)
+        except (BadInput, ValueError) as exc:
+            message = str(exc)
+            raise BadInput(message if message.startswith(where) else f"{where}: {message}") from None
+        if spec.drawing not in drawing_markers:
+            raise BadInput(f"{where} names drawing stroke {spec.drawing_path}, which has no points on frame {frame:g}")
+        markers.append(pair_samples(spec, model, drawing_markers[spec.drawing], samples=samples, periodic=periodic))
+    return markers
 
 
 class WarpNode(NodeType):
@@ -806,21 +934,17 @@ class WarpNode(NodeType):
         periodic = read_periodic(model_stage.GetPrimAtPath(MARKERS_ROOT))
         model_markers = read_markers(model_stage, MARKERS_ROOT)
         drawing_markers = {m.label: m for m in read_markers(open_layer_stage(ctx.inputs["drawing_markers"][0]), MARKERS_ROOT)}
-        pairs = []
-        for spec in read_pairs(ctx.stage(), p["pairs"], ctx.frame):
-            if spec.drawing not in drawing_markers:
-                raise BadInput(f"frame {ctx.frame:g}: marker pair {spec.name!r} names drawing marker {spec.drawing!r}, "
-                               f"which has no stroke on this frame")
-            model = select_model_marker(model_markers, spec.model, ctx.frame)
-            pairs.append(pair_samples(spec, model, drawing_markers[spec.drawing], samples=p["samples"], periodic=periodic))
+        pairs = frame_markers(ctx.stage(), read_pairs(ctx.stage(), p["pairs"], ctx.frame), p["pairs"], ctx.frame,
+                              model_markers=model_markers, drawing_markers=drawing_markers, mesh=mesh, camera=camera,
+                              samples=p["samples"], periodic=periodic)
         if not pairs:
-            raise BadInput(f"frame {ctx.frame:g}: no marker pairs under {p['pairs']}")
+            raise BadInput(f"no marker pairs under {p['pairs']} on frame {ctx.frame:g}")
         try:
             warped = warp_mesh_points(mesh.points, camera, pairs, triangles=mesh.triangles, distance=p["distance"],
                                       epsilon=p["epsilon"], f=p["f"], ordinate_adjustment=p["ordinate_adjustment"],
                                       epsilon_adj=p["epsilon_adj"], f_adj=p["f_adj"])
         except ValueError as exc:
-            raise BadInput(f"frame {ctx.frame:g}: {exc}") from None
+            raise BadInput(str(exc)) from None
         world = replace(mesh, points=warped).source_points()
         prim = ctx.stage().GetPrimAtPath(p["model"])
         to_local = np.linalg.inv(np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(ctx.frame)))
