@@ -44,7 +44,8 @@ test: setup
 	$(PY) -m pytest
 
 bench: setup
-	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+	@$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[test,bench]'
+	$(PY) bench/run.py
 
 clean-cache:
 	rm -rf sample_shots/*/.celtex sample_shots/*/render
