@@ -36,7 +36,6 @@ from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
-from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 import image_warps  # noqa: E402
@@ -45,8 +44,9 @@ from truth_cases import CASES, TruthCase  # noqa: E402
 
 from celtex.nodes.fit import fit_chain  # noqa: E402
 from celtex.nodes.ghostbust import ghostbust  # noqa: E402
-from celtex.nodes.mesh import TriMesh, border_labels  # noqa: E402
+from celtex.nodes.mesh import border_labels  # noqa: E402
 from celtex.nodes.silhouette import find_chains  # noqa: E402
+from celtex.nodes.surface_lift import lift_st  # noqa: E402
 from celtex.nodes.uv_render import render_uv_image  # noqa: E402
 from celtex.nodes.warp import MarkerPairSamples, pair_samples_from_polylines, warp_mesh_points  # noqa: E402
 
@@ -54,32 +54,16 @@ SAMPLES = 256  # per marker, the warp node's default
 METHODS = ("celtex world", "celtex surface", "TPS", "Beier-Neely")
 
 
-def st_to_points(mesh: TriMesh, periodic: tuple[bool, bool]):
-    """A function st (n, 2) -> 3-D points (n, 3) on ``mesh``, linear on the st triangulation
-    (nearest vertex outside its hull, e.g. a uv-sphere's corners at its poles)."""
-    linear, nearest = LinearNDInterpolator(mesh.st, mesh.points), NearestNDInterpolator(mesh.st, mesh.points)
-
-    def lookup(st: np.ndarray) -> np.ndarray:
-        st = st.copy()
-        st[:, list(np.flatnonzero(periodic))] %= 1.0
-        points = linear(st)
-        missing = ~np.isfinite(points).all(axis=1)
-        points[missing] = nearest(st[missing])
-        return points
-    return lookup
-
-
 def marker_pairs(case: TruthCase, truth: dict) -> list[MarkerPairSamples]:
     """Drawing markers from the truth's uv-image, each paired with the undeformed model's
-    curve through the same st (see the module docstring)."""
+    curve through the same st, lifted onto it as the warp node lifts §6.3 extra markers."""
     chains = find_chains(truth, periodic=case.periodic, borders=border_labels(case.deformed))
     markers = ghostbust([fit_chain(c, periodic=case.periodic) for c in chains], periodic=case.periodic)
-    on_model = st_to_points(case.model, case.periodic)
     pairs = []
     for k, marker in enumerate(markers):
         t = np.linspace(0.0, 1.0, 4 * SAMPLES, endpoint=not marker.closed)
         st = marker.evaluate_st(t)
-        P = on_model(st)
+        P = lift_st(case.model, st)
         xy, _ = case.camera.project(P)
         st[:, list(np.flatnonzero(case.periodic))] %= 1.0
         pairs.append(pair_samples_from_polylines(f"{marker.label}#{k}", xy, P, st, marker.evaluate(t),

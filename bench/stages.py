@@ -20,15 +20,17 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 from dataclasses import replace  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 import scenes  # noqa: E402  (also puts tests/ on sys.path)
 from timing import emit, spread, timed  # noqa: E402
 
-from celtex.nodes.composite import composite_frame  # noqa: E402
+from celtex.nodes.composite import composite_frame, preview  # noqa: E402
 from celtex.nodes.fit import fit_chain, fit_trace  # noqa: E402
 from celtex.nodes.ghostbust import ghostbust  # noqa: E402
+from celtex.nodes.imageio import write_png8  # noqa: E402
 from celtex.nodes.mesh import border_labels  # noqa: E402
 from celtex.nodes.render import TexturedMesh, render_textured  # noqa: E402
 from celtex.nodes.silhouette import find_chains  # noqa: E402
@@ -38,10 +40,11 @@ from celtex.nodes.warp import PairSpec, pair_samples, warp_mesh_points  # noqa: 
 
 STAGES = ("uv_render", "silhouette", "fit", "ghostbust", "trace", "warp", "render", "composite")
 SAMPLES = 256  # per marker, the warp node's default
+MIN_TRACED_PX = 24.0
 
 
-def one_frame(mesh, camera, texture, plate, rng) -> tuple[dict[str, float], dict[str, int]]:
-    """Run every stage once; seconds per stage and the sizes of what each produced."""
+def one_frame(mesh, camera, texture, plate, rng) -> tuple[dict[str, float], dict[str, int], np.ndarray]:
+    """Run every stage once; seconds per stage, the sizes of what each produced, the frame."""
     t = {}
     borders = border_labels(mesh)
     t["uv_render"], uv = timed(lambda: render_uv_image(mesh, camera))
@@ -49,7 +52,9 @@ def one_frame(mesh, camera, texture, plate, rng) -> tuple[dict[str, float], dict
     fit_model, markers = timed(lambda: [fit_chain(c) for c in chains])
     t["ghostbust"], markers = timed(lambda: ghostbust(markers))
 
-    # the drawing (not timed): the bent markers, inked, and rough strokes over them
+    # the drawing (not timed): the bent markers, inked, and rough strokes over those an
+    # artist would trace (a few pixels of marker are not worth a stroke)
+    markers = [m for m in markers if scenes.marker_length(m) >= MIN_TRACED_PX]
     shape = (camera.height, camera.width)
     drawn = [scenes.drawn_curve(m, camera) for m in markers]
     coverage = scenes.ink_coverage(drawn, shape)
@@ -69,11 +74,11 @@ def one_frame(mesh, camera, texture, plate, rng) -> tuple[dict[str, float], dict
     layer = TexturedMesh(replace(mesh, points=warped), texture)
     t["render"], (rgba, depth) = timed(lambda: render_textured(layer, camera, supersample=4))
     ink = np.concatenate([np.zeros(shape + (3,), np.float32), coverage[..., None]], axis=2)
-    t["composite"], _ = timed(lambda: composite_frame(plate, [(rgba, depth)], ink))
+    t["composite"], frame = timed(lambda: composite_frame(plate, [(rgba, depth)], ink))
     sizes = {"vertices": len(mesh.points), "triangles": len(mesh.triangles), "markers": len(markers),
              "marker_samples": SAMPLES * len(pairs), "chain_points": sum(len(c.xy) for c in chains),
              "control_points": sum(m.n_control for m in markers) + sum(d.n_control for d in drawing)}
-    return t, sizes
+    return t, sizes, frame
 
 
 def main() -> None:
@@ -81,6 +86,7 @@ def main() -> None:
     parser.add_argument("--size", type=int, required=True, help="image width and height (px)")
     parser.add_argument("--triangles", type=int, required=True, help="about this many model triangles")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--picture", type=Path, help="write the last composited frame here (display PNG)")
     args = parser.parse_args()
     mesh, camera = scenes.carpet(args.triangles), scenes.camera(args.size)
     texture = scenes.checker_texture()
@@ -89,6 +95,8 @@ def main() -> None:
     one_frame(mesh, camera, texture, plate, rng)  # warm-up
     runs = [one_frame(mesh, camera, texture, plate, rng) for _ in range(args.repeats)]
     sizes = runs[-1][1]
+    if args.picture:
+        write_png8(args.picture, preview(runs[-1][2]))
     stages = {name: spread([r[0][name] for r in runs]) for name in STAGES}
     rate = sizes["vertices"] * sizes["marker_samples"] / stages["warp"]["median"]
     emit({"size": args.size, "triangles_asked": args.triangles, **sizes, "stages": stages,

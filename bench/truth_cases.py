@@ -8,6 +8,7 @@ effects for the texture such as self-occlusion and foreshortening"; Figures 2, 8
 - ``ball``: the beach ball squashed on contact (Figure 11);
 - ``stairs``: a flat carpet folded down a flight of stairs that recedes from the camera,
   so its risers face away and are hidden (Figure 8);
+- ``control``: the ball as it is, the yardstick's zero;
 - ``curl``: the carpet of Figure 3 whose half-rolled back curls on over and down in front
   of itself (self-occlusion, and its underside showing).
 """
@@ -82,4 +83,11 @@ def curl() -> TruthCase:
                      "half-rolled carpet; the drawing's roll occludes itself")
 
 
-CASES = {"ball": ball, "stairs": stairs, "curl": curl}
+def control() -> TruthCase:
+    """The ball not deformed at all: every method should give the truth back (the yardstick's
+    own zero: what is left is pixel sampling and marker fitting)."""
+    case = ball()
+    return replace(case, name="control", deformed=case.model, about="the ball undeformed (expect about 0)")
+
+
+CASES = {"control": control, "ball": ball, "stairs": stairs, "curl": curl}
