@@ -162,7 +162,7 @@ def run_dask(shot: Shot, plan: Plan, cache: Cache, progress, *, scheduler: str =
             stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": 0}))
             cluster = stack.enter_context(LocalCluster(
                 n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                host="127.0.0.1", dashboard_address=None))
+                host="127.0.0.1", dashboard_address=":0"))
             client = stack.enter_context(Client(cluster))
         else:
             client = stack.enter_context(Client(scheduler, timeout="30s"))
@@ -207,7 +207,8 @@ def run_dask(shot: Shot, plan: Plan, cache: Cache, progress, *, scheduler: str =
                     attempts[again] += 1
                     submit(again)
                 continue
-            cause = (f"lost: the Dask worker running it died {attempts[name] + 1} times (--retries {retries})"
+            tries = attempts[name] + 1
+            cause = (f"lost: the Dask worker running it died ({tries} attempt{'s' * (tries > 1)}, --retries {retries})"
                      if isinstance(exc, KilledWorker) else f"on the Dask worker: {type(exc).__name__}: {exc}")
             record(name, _lost(by_name[name], "failed", cause))
             for d in downstream(name):

@@ -1,0 +1,177 @@
+"""Farm rendering on Dask distributed (issue 7): the same keys and files as the local pool,
+frames lost with a killed worker run again, two clients sharing one cache, a failing frame.
+
+A LocalCluster of two single-threaded worker processes on 127.0.0.1 stands in for a farm; its
+scheduler lets no task survive a worker's death on its own (allowed-failures 0), so what brings
+a lost frame back is celtex's ``--retries``.
+"""
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import dask
+import OpenImageIO as oiio
+import pytest
+from distributed import Client, LocalCluster
+from test_engine import verify_cache
+from toy_shot import write_toy_shot
+
+from celtex.graph.cache import MANIFEST, TMP_PREFIX
+from celtex.graph.cli import main
+
+CELTEX = [sys.executable, "-m", "celtex.graph.cli"]
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=":0")
+    with cluster, Client(cluster) as client:
+        yield cluster.scheduler_address, client
+
+
+def content(path: Path) -> bytes | tuple:
+    """A file's bytes; for an EXR its pixels and header less ``DateTime``, the time OpenImageIO
+    stamps on every file it writes (so no two runs of any executor give the same EXR bytes),
+    and ``oiio:SourcePath``, which reading adds."""
+    if path.suffix != ".exr":
+        return path.read_bytes()
+    buf = oiio.ImageBuf(str(path))
+    header = sorted((a.name, str(a.value)) for a in buf.spec().extra_attribs if a.name not in ("DateTime", "oiio:SourcePath"))
+    return buf.get_pixels(oiio.FLOAT).tobytes(), tuple(buf.spec().channelnames), tuple(header)
+
+
+def files(shot: Path) -> dict[str, bytes | tuple]:
+    """Every cache entry's files (not the manifests, which say who wrote them) and every output."""
+    folder = shot.parent
+    paths = [p for p in (folder / ".celtex/cache").rglob("*") if p.is_file() and p.parent.name != "cache"
+             and not p.name.endswith(MANIFEST) and not p.name.startswith(TMP_PREFIX)]
+    paths += [p for p in (folder / "render").rglob("*") if p.is_file()]
+    return {str(p.relative_to(folder)): content(p) for p in paths}
+
+
+def keys(shot: Path) -> set[str]:
+    return {str(p.relative_to(shot.parent)) for p in (shot.parent / ".celtex/cache").rglob(f"*{MANIFEST}")}
+
+
+def render(shot: Path, capsys, *extra) -> tuple[int, list[str], str]:
+    """``celtex render`` in this process: exit code, the per-node summary lines, stderr."""
+    capsys.readouterr()
+    code = main(["render", str(shot), "--quiet", *extra])
+    out, err = capsys.readouterr()
+    return code, sorted(line for line in out.splitlines() if line.startswith("  /Graph/")), err
+
+
+def test_toy_shot_on_dask_gives_the_pool_keys_files_and_summary(tmp_path, cluster, capsys):
+    address, _ = cluster
+    runs = {"pool": ["--workers", "2"], "dask": ["--scheduler", address],
+            "batch": ["--scheduler", address, "--batch", "3"], "local": ["--scheduler", "dask", "--workers", "2"]}
+    shots = {name: write_toy_shot(tmp_path / name, frames=5) for name in runs}
+    summaries = {}
+    for name, extra in runs.items():
+        code, summaries[name], err = render(shots[name], capsys, *extra)
+        assert code == 0, err
+    # frame-invariant stages ran once; the frame-varying ones once a frame
+    assert summaries["pool"] == ["  /Graph/Scale                     1 computed",
+                                 "  /Graph/Source                    1 computed",
+                                 "  /Graph/Source2                   5 computed",
+                                 "  /Graph/Sum                       5 computed"]
+    reference = files(shots["pool"])
+    assert len(reference) == 1 + 1 + 5 + 2 * 5 + 5  # entries' files, and the five outputs
+    for name in runs:
+        assert summaries[name] == summaries["pool"], name
+        assert keys(shots[name]) == keys(shots["pool"]), name
+        assert files(shots[name]) == reference, name
+    # a second run finds everything, without a worker
+    code, summary, _ = render(shots["dask"], capsys, "--scheduler", address, "--batch", "2")
+    assert code == 0 and all(line.endswith("cached") for line in summary)
+
+
+def test_ball_on_dask_in_batches_is_byte_identical_to_the_pool(tmp_path, cluster, capsys):
+    address, _ = cluster
+    shots = {}
+    for name in ("pool", "dask"):
+        shot_dir = tmp_path / name
+        shutil.copytree(ROOT / "sample_shots" / "ball", shot_dir,
+                        ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
+        shots[name] = shot_dir / "shot.usda"
+        shots[name].write_text(shots[name].read_text().replace(
+            "@../../nodes/standard_graph.usda@", f"@{ROOT / 'nodes' / 'standard_graph.usda'}@"))
+    code, pool_summary, err = render(shots["pool"], capsys, "--frames", "1-3", "--workers", "2")
+    assert code == 0, err
+    code, dask_summary, err = render(shots["dask"], capsys, "--frames", "1-3", "--scheduler", address, "--batch", "2")
+    assert code == 0, err
+    assert dask_summary == pool_summary
+    assert keys(shots["dask"]) == keys(shots["pool"])
+    reference = files(shots["pool"])
+    assert sum(name.endswith(".exr") for name in reference) >= 3 + 3  # cache entries and render/ball.####.exr
+    assert files(shots["dask"]) == reference
+
+
+def _start(*args) -> subprocess.Popen:
+    return subprocess.Popen([*CELTEX, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+@pytest.mark.parametrize("retries", [2, 0])
+def test_killing_a_worker_mid_frame_loses_nothing_with_retries(tmp_path, cluster, retries):
+    address, client = cluster
+    shot = write_toy_shot(tmp_path / "s", frames=4, sleep=1.5)
+    proc = _start("render", str(shot), "--quiet", "--scheduler", address, "--retries", str(retries))
+    sum_dir = shot.parent / ".celtex/cache/toy_sum"
+    deadline = time.time() + 60
+    while not (sum_dir.exists() and any(p.name.startswith(TMP_PREFIX) for p in sum_dir.iterdir())):
+        assert time.time() < deadline and proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    busy = [w for w, running in client.processing().items() if any(k.startswith("toy_sum-") for k in running)]
+    pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
+    os.kill(pid, signal.SIGKILL)  # half-way through writing a frame's sum
+    out, err = proc.communicate(timeout=120)
+    rendered = {int(p.name.split(".")[1]): json.loads(p.read_text())["value"] for p in (shot.parent / "render").glob("toy.*.json")}
+    assert all(value == 6 + 10 * f + f for f, value in rendered.items())
+    if retries:
+        assert proc.returncode == 0, err
+        assert sorted(rendered) == [1, 2, 3, 4]
+        assert verify_cache(shot.parent / ".celtex/cache") == 1 + 1 + 4 + 4
+    else:  # the frames Dask had given the dead worker (running or queued) fail; the others finish
+        assert proc.returncode == 1, err
+        lost = {int(f) for f in re.findall(r"node /Graph/Sum \(toy_sum\) failed at frame (\d): lost: the Dask "
+                                           r"worker running it died \(1 attempt, --retries 0\)", err)}
+        assert lost and not lost & set(rendered) and lost | set(rendered) == {1, 2, 3, 4}
+        assert verify_cache(shot.parent / ".celtex/cache") == 1 + 1 + 4 + len(rendered)
+    client.wait_for_workers(2, timeout=60)  # the nanny restarts the killed worker
+
+
+def test_two_clients_render_one_shot_into_one_cache_at_once(tmp_path, cluster):
+    address, _ = cluster
+    shot = write_toy_shot(tmp_path / "s", frames=6, sleep=0.05)
+    procs = [_start("render", str(shot), "--quiet", "--scheduler", address, *extra)
+             for extra in ([], ["--batch", "2"])]
+    for p in procs:
+        out, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+        assert "6 computed" in out or "cached" in out
+    cache_root = shot.parent / ".celtex/cache"
+    assert verify_cache(cache_root) == 1 + 1 + 6 + 6
+    assert not list(cache_root.rglob(f"{TMP_PREFIX}*"))
+    for f in range(1, 7):
+        assert json.loads((shot.parent / f"render/toy.{f:04d}.json").read_text())["value"] == 6 + 10 * f + f
+
+
+def test_a_frame_that_raises_fails_alone_and_the_exit_code_says_so(tmp_path, cluster, capsys):
+    address, _ = cluster
+    shot = write_toy_shot(tmp_path / "s", frames=4, fail_frame=2)
+    code, summary, err = render(shot, capsys, "--scheduler", address, "--batch", "2")
+    assert code == 1
+    assert "celtex: error: node /Graph/Sum (toy_sum) failed at frame 2: toy failure on frame 2" in err
+    assert "  /Graph/Sum                       3 computed, 1 failed" in summary
+    assert sorted(p.name for p in (shot.parent / "render").iterdir()) == ["toy.0001.json", "toy.0003.json", "toy.0004.json"]
