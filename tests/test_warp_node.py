@@ -1,0 +1,235 @@
+"""The warp node's §6.3 extra markers and marker points, on a plane seen obliquely.
+
+The model is a flat rectangle (``grid_patch``), so its surface point at (u, v) is known in
+closed form and so is that point's projection: the answers here do not come from the code
+under test. The node runs as the engine runs it (``WarpNode.compute`` on a shot stage and
+marker layers in files), with a small stand-in for the engine's compute context.
+
+Its four borders are detected-style model markers paired with identical drawing markers, so
+they hold the plane where it is; the §6.3 markers added on top are then the only thing that
+moves it.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+
+from celtex.graph.errors import BadInput
+from celtex.nodes.camera import camera_from_usd, look_at_camera
+from celtex.nodes.curves import MarkerCurve, write_markers
+from celtex.nodes.fit import fit_points
+from celtex.nodes.mesh import grid_patch, write_usd_mesh
+from celtex.nodes.node_io import MARKERS_ROOT, write_periodic
+from celtex.nodes.warp import MarkerPairSamples, WarpNode, frame_markers, read_pairs
+
+WIDTH, HEIGHT = 320, 240
+PLANE_W, PLANE_H = 2.0, 1.5
+N_U, N_V = 16, 12
+SHIFT = np.array([3.0, -1.5])  # px: where the drawing moves the extra marker
+BORDERS = {"left": ((0, 0), (0, 1)), "right": ((1, 0), (1, 1)), "bottom": ((0, 0), (1, 0)), "top": ((0, 1), (1, 1))}
+FOLD = np.array([[0.5, 0.3], [0.5, 0.5], [0.5, 0.7]])  # the extra marker in (u, v)
+
+
+def plane_point(st: np.ndarray) -> np.ndarray:
+    """The analytic surface of grid_patch(PLANE_W, PLANE_H, ...) at (u, v)."""
+    st = np.atleast_2d(st)
+    return np.column_stack([(st[:, 0] - 0.5) * PLANE_W, (st[:, 1] - 0.5) * PLANE_H, np.zeros(len(st))])
+
+
+def st_line(a, b, n: int = 400) -> np.ndarray:
+    return np.asarray(a, float) + np.linspace(0.0, 1.0, n)[:, None] * (np.asarray(b, float) - np.asarray(a, float))
+
+
+class Context:
+    """What the engine hands a node's compute, for one frame."""
+
+    node_path = "/Graph/Warp"
+
+    def __init__(self, stage, inputs: dict[str, list[Path]], out: Path, frame: float = 1.0):
+        self._stage, self.inputs, self._out, self.frame = stage, inputs, out, frame
+        self.resolution = (WIDTH, HEIGHT)
+        self.params = {p.name: p.default for p in WarpNode.params}
+        self.params.update(model="/Model/Mesh", camera="/Camera", pairs="/Markers/Pairs")
+
+    def stage(self):
+        return self._stage
+
+    def output(self, name: str) -> Path:
+        return self._out / f"{name}.usda"
+
+    def log(self, message: str) -> None:
+        pass
+
+
+def _curve(stage, path: str, points, closed: bool = False) -> None:
+    curves = UsdGeom.BasisCurves.Define(stage, path)
+    curves.CreateTypeAttr(UsdGeom.Tokens.linear)
+    curves.CreateWrapAttr(UsdGeom.Tokens.periodic if closed else UsdGeom.Tokens.nonperiodic)
+    pts = np.zeros((len(points), 3))
+    pts[:, :2] = points
+    curves.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts.astype(np.float32)))
+    curves.CreateCurveVertexCountsAttr(Vt.IntArray([len(points)]))
+
+
+def _pair(stage, name: str, model: str, drawing: str, weight: float = 1.0):
+    prim = stage.DefinePrim(f"/Markers/Pairs/{name}")
+    prim.CreateAttribute("celtex:model", Sdf.ValueTypeNames.String).Set(model)
+    prim.CreateRelationship("celtex:drawing").SetTargets([Sdf.Path(drawing)])
+    prim.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(weight)
+    return prim
+
+
+class Scene:
+    """A plane, an oblique camera, its four borders as identity pairs, and marker layers."""
+
+    def __init__(self, root: Path):
+        self.root = root
+        self.stage = Usd.Stage.CreateNew(str(root / "shot.usda"))
+        self.mesh = grid_patch(PLANE_W, PLANE_H, N_U, N_V)
+        write_usd_mesh(self.stage, "/Model/Mesh", self.mesh)
+        look = look_at_camera((0.9, -1.6, 2.4), (0.0, 0.0, 0.0), vertical_fov_deg=50.0, width=WIDTH, height=HEIGHT)
+        camera = UsdGeom.Camera.Define(self.stage, "/Camera")
+        camera.CreateFocalLengthAttr(24.0)
+        camera.CreateHorizontalApertureAttr(36.0)
+        camera.CreateClippingRangeAttr(Gf.Vec2f(0.1, 100.0))
+        camera.AddTransformOp().Set(Gf.Matrix4d(look.camera_to_world.T.tolist()))
+        self.camera = camera_from_usd(camera.GetPrim(), Usd.TimeCode(1.0), WIDTH, HEIGHT)
+        UsdGeom.Scope.Define(self.stage, "/Markers/Pairs")
+        self.model_markers: list[MarkerCurve] = []
+        self.drawing_markers: list[MarkerCurve] = []
+        for i, (name, (a, b)) in enumerate(BORDERS.items()):
+            st = st_line(a, b)
+            P = plane_point(st)
+            fit = fit_points(self.project(P), companions=(st, P), max_error=0.05)
+            self.model_markers.append(MarkerCurve(f"border:{name}", False, fit.ctrl, fit.companions[0], fit.companions[1], 1))
+            self.drawing_markers.append(MarkerCurve(name, False, fit.ctrl))
+            _pair(self.stage, name, f"border:{name}", f"/Markers/Strokes/{name}")
+
+    def project(self, P: np.ndarray) -> np.ndarray:
+        return self.camera.project(P)[0]
+
+    def add_drawing(self, name: str, xy: np.ndarray) -> None:
+        self.drawing_markers.append(MarkerCurve(name, False, fit_points(xy, max_error=0.05).ctrl))
+
+    def layers(self) -> dict[str, list[Path]]:
+        paths = {}
+        for wire, markers in (("model_markers", self.model_markers), ("drawing_markers", self.drawing_markers)):
+            layer = Usd.Stage.CreateNew(str(self.root / f"{wire}.usda"))
+            write_markers(layer, MARKERS_ROOT, markers)
+            write_periodic(layer.GetPrimAtPath(MARKERS_ROOT), (False, False))
+            layer.GetRootLayer().Save()
+            paths[wire] = [self.root / f"{wire}.usda"]
+        return paths
+
+    def markers(self):
+        """The frame's warp markers, read as the node reads them."""
+        drawing = {m.label: m for m in self.drawing_markers}
+        return frame_markers(self.stage, read_pairs(self.stage, "/Markers/Pairs", 1.0), "/Markers/Pairs", 1.0,
+                             model_markers=self.model_markers, drawing_markers=drawing, mesh=self.mesh,
+                             camera=self.camera, samples=256, periodic=(False, False))
+
+    def warp(self) -> tuple[np.ndarray, np.ndarray]:
+        """Run the node; the (V, 2) screen points of the plane's vertices before and after."""
+        self.stage.GetRootLayer().Save()
+        out = self.root / "out"
+        out.mkdir(exist_ok=True)
+        WarpNode().compute(Context(self.stage, self.layers(), out))
+        over = Usd.Stage.Open(str(out / "mesh.usda"))
+        warped = np.asarray(UsdGeom.Mesh.Get(over, "/Model/Mesh").GetPointsAttr().Get(1.0), dtype=np.float64)
+        before = self.mesh.source_points()
+        return self.project(before), self.project(warped)
+
+
+@pytest.fixture
+def scene(tmp_path) -> Scene:
+    return Scene(tmp_path)
+
+
+def add_fold(scene: Scene, shift=SHIFT) -> None:
+    """The extra marker: a curve in st under the pairs scope, drawn ``shift`` px aside."""
+    _curve(scene.stage, "/Markers/Pairs/Extra/fold", FOLD)
+    _pair(scene.stage, "fold", "st:/Markers/Pairs/Extra/fold", "/Markers/Strokes/fold")
+    scene.add_drawing("fold", scene.project(plane_point(st_line(FOLD[0], FOLD[-1]))) + shift)
+
+
+def test_an_extra_marker_lifted_and_projected_lands_on_the_plane_s_analytic_projection(scene):
+    add_fold(scene)
+    (fold,) = [m for m in scene.markers() if m.name == "fold"]
+    assert isinstance(fold, MarkerPairSamples) and not fold.closed
+    expected = scene.project(plane_point(fold.model_st))
+    error = np.linalg.norm(fold.model_xy - expected, axis=1)
+    print(f"extra marker vs analytic projection: max {error.max():.2e} px over {len(error)} samples")
+    assert error.max() < 0.5
+    np.testing.assert_allclose(fold.model_P, plane_point(fold.model_st), atol=1e-9)
+    # the samples run the whole curve, end to end, along u = 0.5
+    np.testing.assert_allclose(fold.model_st[[0, -1]], FOLD[[0, -1]], atol=1e-9)
+    np.testing.assert_allclose(fold.model_st[:, 0], 0.5, atol=1e-9)
+
+
+def test_an_extra_pair_drawn_a_few_pixels_aside_moves_the_vertices_near_it_by_that_shift(scene):
+    add_fold(scene)
+    before, after = scene.warp()
+    moved = after - before
+    st = scene.mesh.st[np.argsort(scene.mesh.source_point)]
+    on_fold = (np.abs(st[:, 0] - 0.5) < 1e-9) & (st[:, 1] > 0.3 + 1e-9) & (st[:, 1] < 0.7 - 1e-9)
+    on_border = (np.minimum(st, 1 - st).min(axis=1) < 1e-9)
+    shift = np.linalg.norm(SHIFT)
+    along = np.linalg.norm(moved[on_fold] - SHIFT, axis=1)
+    far = np.linalg.norm(moved[on_border], axis=1)
+    print(f"fold vertices: |moved - shift| max {along.max():.3f} px of a {shift:.2f} px shift; "
+          f"border vertices: moved max {far.max():.3f} px, mean {far.mean():.3f} px")
+    assert along.max() < 0.15 * shift
+    assert far.max() < 0.1 * shift
+    # and between the fold and the side borders the move falls off steadily, on both sides
+    middle = np.abs(st[:, 1] - 0.5) < 1e-9
+    for side in (st[:, 0] >= 0.5 - 1e-9, st[:, 0] <= 0.5 + 1e-9):
+        row = middle & side
+        profile = np.linalg.norm(moved[row], axis=1)[np.argsort(np.abs(st[row, 0] - 0.5))]
+        assert np.all(np.diff(profile) < 0), profile
+
+def test_without_extra_markers_the_identity_borders_leave_the_plane_in_place(scene):
+    before, after = scene.warp()
+    print(f"identity borders alone: vertices moved at most {np.abs(after - before).max():.1e} px")
+    assert np.abs(after - before).max() < 1e-6
+
+
+def test_a_marker_point_pins_its_vertex_to_the_drawing_point(scene):
+    pin_st = np.array([0.25, 0.5])  # a grid vertex: u = 4/16, v = 6/12
+    target = scene.project(plane_point(pin_st))[0] + np.array([4.0, -3.0])
+    pair = _pair(scene.stage, "pin", "st:point", "/Markers/Pairs/pin/drawn")  # relative to the pair prim
+    _curve(scene.stage, f"{pair.GetPath()}/point", pin_st[None])
+    _curve(scene.stage, f"{pair.GetPath()}/drawn", target[None])
+    before, after = scene.warp()
+    st = scene.mesh.st[np.argsort(scene.mesh.source_point)]
+    vertex = int(np.argmin(np.linalg.norm(st - pin_st, axis=1)))
+    miss = np.linalg.norm(after[vertex] - target)
+    print(f"marker point: vertex lands {miss:.4f} px from its drawing point (moved "
+          f"{np.linalg.norm(after[vertex] - before[vertex]):.3f} px)")
+    assert miss < 0.1
+    on_border = (np.minimum(st, 1 - st).min(axis=1) < 1e-9)
+    assert np.linalg.norm(after[on_border] - before[on_border], axis=1).max() < 0.5
+
+
+@pytest.mark.parametrize("model, points, message", [
+    ("st:/Markers/Extra/fold", None, "must lie under the marker pairs scope"),
+    ("st:/Markers/Pairs/Extra/fold", [[0.5, 0.3], [1.6, 0.5]], "lie on no triangle"),
+    ("st:/Markers/Pairs/Extra/nothing", None, "is not a BasisCurves prim"),
+])
+def test_a_bad_extra_marker_names_its_pair_and_says_what_is_wrong(scene, model, points, message):
+    _curve(scene.stage, "/Markers/Pairs/Extra/fold", points if points is not None else FOLD)
+    _curve(scene.stage, "/Markers/Extra/fold", FOLD)
+    _pair(scene.stage, "fold", model, "/Markers/Strokes/fold")
+    scene.add_drawing("fold", scene.project(plane_point(FOLD)))
+    with pytest.raises(BadInput, match=message) as error:
+        scene.markers()
+    assert "marker pair /Markers/Pairs/fold" in str(error.value)
+
+
+def test_a_marker_point_whose_drawing_side_is_a_curve_is_refused(scene):
+    pair = _pair(scene.stage, "pin", "st:point", "/Markers/Pairs/pin/drawn")
+    _curve(scene.stage, f"{pair.GetPath()}/point", [[0.25, 0.5]])
+    _curve(scene.stage, f"{pair.GetPath()}/drawn", [[100.0, 100.0], [120.0, 100.0]])
+    with pytest.raises(BadInput, match="must have one point, it has 2"):
+        scene.markers()
