@@ -147,6 +147,24 @@ def cmd_new(args) -> int:
     return EXIT_OK
 
 
+def cmd_jobspec(args) -> int:
+    from .jobspec import write_openjd
+
+    shot = load_shot(args.shot, cache_dir=args.cache)
+    frames = parse_frames(args.frames) if args.frames else shot.frames
+    outside = sorted(set(frames) - set(shot.frames))
+    if outside or (args.batch is not None and args.batch < 1):
+        why = f"frames {outside} are outside the shot's range {shot.frames[0]}-{shot.frames[-1]}" if outside else "--batch must be at least 1"
+        print(f"celtex: {why}", file=sys.stderr)
+        return EXIT_USAGE
+    text = write_openjd(shot, frames, args.output, batch=args.batch)
+    if args.output is None:
+        print(text, end="")
+    else:
+        print(f"wrote {args.output}: run it with `openjd run {args.output}`, or submit it to a farm that reads Open Job Description")
+    return EXIT_OK
+
+
 def cmd_contact_sheet(args) -> int:
     from .execute import write_sheets
 
@@ -183,6 +201,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--out", type=Path, help="write terminal outputs under this folder instead of beside the shot")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.set_defaults(func=cmd_render if name == "render" else cmd_frame)
+    p = shot_command("jobspec", "write a job template for a farm manager: a task per frame or batch, running celtex frame")
+    p.add_argument("--format", choices=["openjd"], default="openjd", help="Open Job Description (jobtemplate-2023-09, JSON)")
+    p.add_argument("--frames", help="frames to render (default: the shot's range)")
+    p.add_argument("--batch", type=int, metavar="N", help="N frames per task (default: one task per frame)")
+    p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
+    p.set_defaults(func=cmd_jobspec)
     p = shot_command("graph", "print the shot's node graph")
     p.add_argument("--dot", action="store_true", help="write Graphviz text")
     p.set_defaults(func=cmd_graph)
