@@ -5,9 +5,10 @@
 For a case of truth_cases.py the *drawing* is the deformed model: its uv-image is the truth,
 and its silhouette and border markers — found, fitted and ghostbusted by celtex's own
 find_chains, fit_chain and ghostbust (§4.1–4.3) — are the drawing markers. Each is paired
-with the curve on the *undeformed* model through the same st (for a border, the model's own
-border; for a fold or a silhouette that the crude model lacks there, the extra marker an
-artist would add by §6.3), so every method gets the same, exact correspondences and the
+with the curve on the *undeformed* model through the same st, lifted onto it by
+surface_lift.lift_st (for a border, the model's own border; for a fold or a silhouette that
+the crude model lacks there, the extra marker an artist would add by §6.3, lifted as the
+warp node lifts one), so every method gets the same, exact correspondences and the
 figures measure how each fills in between the markers. The drawing is then textured from
 the undeformed model by
 

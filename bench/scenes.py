@@ -59,11 +59,11 @@ def ink_coverage(curves: list[np.ndarray], shape: tuple[int, int], width: float 
 
 
 def rough_stroke(curve: np.ndarray, shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
-    """The artist's rough stroke over a drawn line: a point every STROKE_STEP px, 1.5 px off."""
+    """The artist's rough stroke over a drawn line: a point every STROKE_STEP px, about 1 px off."""
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(curve, axis=0), axis=1))])
     at = np.linspace(0.0, arc[-1], max(2, int(arc[-1] / STROKE_STEP) + 1))
     points = np.stack([np.interp(at, arc, curve[:, k]) for k in (0, 1)], axis=1)
-    points += rng.normal(scale=1.5, size=points.shape)
+    points += rng.normal(scale=1.0, size=points.shape)
     h, w = shape
     return np.clip(points, 0.5, [w - 0.5, h - 0.5])
 

@@ -43,8 +43,10 @@ SAMPLES = 256  # per marker, the warp node's default
 MIN_TRACED_PX = 24.0
 
 
-def one_frame(mesh, camera, texture, plate, rng) -> tuple[dict[str, float], dict[str, int], np.ndarray]:
-    """Run every stage once; seconds per stage, the sizes of what each produced, the frame."""
+def one_frame(mesh, camera, texture, plate) -> tuple[dict[str, float], dict[str, int], np.ndarray]:
+    """Run every stage once; seconds per stage, the sizes of what each produced, the frame.
+    The strokes' jitter is seeded, so every pass does the same work."""
+    rng = np.random.default_rng(8)
     t = {}
     borders = border_labels(mesh)
     t["uv_render"], uv = timed(lambda: render_uv_image(mesh, camera))
@@ -91,9 +93,8 @@ def main() -> None:
     mesh, camera = scenes.carpet(args.triangles), scenes.camera(args.size)
     texture = scenes.checker_texture()
     plate = np.full((args.size, args.size, 3), 0.18, np.float32)
-    rng = np.random.default_rng(8)
-    one_frame(mesh, camera, texture, plate, rng)  # warm-up
-    runs = [one_frame(mesh, camera, texture, plate, rng) for _ in range(args.repeats)]
+    one_frame(mesh, camera, texture, plate)  # warm-up
+    runs = [one_frame(mesh, camera, texture, plate) for _ in range(args.repeats)]
     sizes = runs[-1][1]
     if args.picture:
         write_png8(args.picture, preview(runs[-1][2]))
