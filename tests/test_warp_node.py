@@ -7,7 +7,7 @@ marker layers in files), with a small stand-in for the engine's compute context.
 
 Its four borders are detected-style model markers paired with identical drawing markers, so
 they hold the plane where it is; the §6.3 markers added on top are then the only thing that
-moves it.
+moves it. The lift itself is also checked on a uv-sphere, across its seam and at its poles.
 """
 
 from pathlib import Path
@@ -20,8 +20,9 @@ from celtex.graph.errors import BadInput
 from celtex.nodes.camera import camera_from_usd, look_at_camera
 from celtex.nodes.curves import MarkerCurve, write_markers
 from celtex.nodes.fit import fit_points
-from celtex.nodes.mesh import grid_patch, write_usd_mesh
+from celtex.nodes.mesh import grid_patch, uv_sphere, write_usd_mesh
 from celtex.nodes.node_io import MARKERS_ROOT, write_periodic
+from celtex.nodes.surface_lift import lift_st
 from celtex.nodes.warp import MarkerPairSamples, WarpNode, frame_markers, read_pairs
 
 WIDTH, HEIGHT = 320, 240
@@ -233,3 +234,19 @@ def test_a_marker_point_whose_drawing_side_is_a_curve_is_refused(scene):
     _curve(scene.stage, f"{pair.GetPath()}/drawn", [[100.0, 100.0], [120.0, 100.0]])
     with pytest.raises(BadInput, match="must have one point, it has 2"):
         scene.markers()
+
+
+def test_lifting_st_onto_a_uv_sphere_follows_the_analytic_sphere_across_its_seam_and_poles():
+    mesh = uv_sphere(1.0, 48, 24)
+    rng = np.random.default_rng(3)
+    st = np.concatenate([rng.random((2000, 2)), [[0.999, 0.5], [0.0, 0.5], [0.3, 0.0], [0.31, 0.01], [0.7, 1.0]]])
+    P = lift_st(mesh, st)
+    lon, colat = 2 * np.pi * st[:, 0], np.pi * st[:, 1]
+    exact = np.column_stack([np.sin(colat) * np.sin(lon), -np.cos(colat), np.sin(colat) * np.cos(lon)])
+    edge = 2 * np.pi / 48
+    error = np.linalg.norm(P - exact, axis=1)
+    print(f"lift onto a 48 x 24 uv-sphere: max {error.max():.4f}, mean {error.mean():.4f} (edge {edge:.3f})")
+    assert error.max() < 0.1 * edge  # the facets' own departure from the sphere
+    np.testing.assert_allclose(lift_st(mesh, st + [1.0, 0.0]), P, atol=1e-12)  # u wraps
+    with pytest.raises(ValueError, match=r"the first #1 at \(u, v\) = \(0.5, 1.3\)"):
+        lift_st(mesh, [[0.5, 0.5], [0.5, 1.3]])
