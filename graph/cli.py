@@ -35,9 +35,18 @@ def cmd_render(args) -> int:
     if outside:
         print(f"celtex: frames {outside} are outside the shot's range {shot.frames[0]}-{shot.frames[-1]}", file=sys.stderr)
         return EXIT_USAGE
-    report = render(shot, frames, cache, workers=args.workers, out_dir=args.out,
-                    progress=not args.quiet, explain=print if args.explain else None,
-                    scheduler=args.scheduler, batch=args.batch, retries=args.retries)
+    if (args.batch is not None or args.retries) and args.scheduler is None or (args.batch or 1) < 1 or args.retries < 0:
+        print("celtex: --batch (at least 1) and --retries (at least 0) go with --scheduler", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        report = render(shot, frames, cache, workers=args.workers, out_dir=args.out,
+                        progress=not args.quiet, explain=print if args.explain else None,
+                        scheduler=args.scheduler, batch=args.batch, retries=args.retries)
+    except OSError as exc:
+        if args.scheduler is None:
+            raise
+        print(f"celtex: cannot reach the Dask scheduler at {args.scheduler}: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     print(f"celtex: {len(frames)} frames of {shot.path.name} in {report.seconds:.1f} s; cache {cache.root}")
     for node, counts in report.counts().items():
         bits = ", ".join(f"{counts[s]} {s}" for s in ("computed", "cached", "failed", "skipped") if counts[s])

@@ -165,7 +165,7 @@ def run_dask(shot: Shot, plan: Plan, cache: Cache, progress, *, scheduler: str =
                 host="127.0.0.1", dashboard_address=":0"))
             client = stack.enter_context(Client(cluster))
         else:
-            client = stack.enter_context(Client(scheduler, timeout="30s"))
+            client = stack.enter_context(Client(scheduler))  # OSError when unreachable in distributed.comm.timeouts.connect
         futures: dict[str, object] = {}  # unit name -> its current future
         unit_of: dict[str, str] = {}  # Dask key -> unit name
         attempts: dict[str, int] = defaultdict(int)

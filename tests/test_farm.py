@@ -175,3 +175,13 @@ def test_a_frame_that_raises_fails_alone_and_the_exit_code_says_so(tmp_path, clu
     assert "celtex: error: node /Graph/Sum (toy_sum) failed at frame 2: toy failure on frame 2" in err
     assert "  /Graph/Sum                       3 computed, 1 failed" in summary
     assert sorted(p.name for p in (shot.parent / "render").iterdir()) == ["toy.0001.json", "toy.0003.json", "toy.0004.json"]
+
+
+def test_an_unreachable_scheduler_or_a_batch_without_one_is_a_usage_error(tmp_path, capsys):
+    shot = write_toy_shot(tmp_path / "s", frames=2)
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert main(["render", str(shot), "--quiet", "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:1" in capsys.readouterr().err
+    assert main(["render", str(shot), "--quiet", "--batch", "2"]) == 2
+    assert "go with --scheduler" in capsys.readouterr().err
+    assert not (shot.parent / "render").exists()
