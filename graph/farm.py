@@ -21,6 +21,7 @@ frame's downstream tasks only, and the other frames finish.
 
 from __future__ import annotations
 
+import itertools
 import os
 import threading
 import uuid
@@ -72,7 +73,7 @@ def make_units(plan: Plan, batch: int | None) -> list[Unit]:
             members = frames[size * batches.pop():][:size]
             name = f"frames-{members[0]}-{members[-1]}"
         else:
-            name = f"{task.node_type}-{key[:16]}"
+            name = f"{task.node_type}-{key}"
         unit_of[key] = name
         unit = units.setdefault(name, Unit(name, []))
         unit.tasks.append(task)
@@ -168,14 +169,15 @@ def run_dask(shot: Shot, plan: Plan, cache: Cache, progress, *, scheduler: str =
             client = stack.enter_context(Client(scheduler))  # OSError when unreachable in distributed.comm.timeouts.connect
         futures: dict[str, object] = {}  # unit name -> its current future
         unit_of: dict[str, str] = {}  # Dask key -> unit name
-        attempts: dict[str, int] = defaultdict(int)
+        deaths: dict[str, int] = defaultdict(int)  # unit name -> times its worker died under it
+        submissions = itertools.count()
         pending = as_completed()
 
         def submit(name: str) -> None:
             unit = by_name[name]
             args = [finished[d] if d in finished else futures[d] for d in unit.deps]
             futures[name] = client.submit(run_unit, str(shot.path), str(cache.root), run, unit.tasks, *args,
-                                          key=f"{name}-{run}-{attempts[name]}", retries=retries, pure=False)
+                                          key=f"{name}-{run}-{next(submissions)}", retries=retries, pure=False)
             unit_of[futures[name].key] = name
             pending.add(futures[name])
 
@@ -201,15 +203,18 @@ def run_dask(shot: Shot, plan: Plan, cache: Cache, progress, *, scheduler: str =
                 continue
             if not all(d in finished for d in by_name[name].deps):
                 continue  # erred because an upstream unit did: that unit settles it
-            exc = future.exception()
-            if isinstance(exc, KilledWorker) and attempts[name] < retries:
-                for again in [name, *downstream(name)]:
-                    attempts[again] += 1
-                    submit(again)
-                continue
-            tries = attempts[name] + 1
-            cause = (f"lost: the Dask worker running it died ({tries} attempt{'s' * (tries > 1)}, --retries {retries})"
-                     if isinstance(exc, KilledWorker) else f"on the Dask worker: {type(exc).__name__}: {exc}")
+            exc = future.exception() if future.status == "error" else None
+            if isinstance(exc, KilledWorker):
+                deaths[name] += 1
+                if deaths[name] <= retries:
+                    for again in [name, *downstream(name)]:
+                        submit(again)
+                    continue
+                cause = f"lost: the Dask worker running it died ({deaths[name]} attempt{'s' * (deaths[name] > 1)}, --retries {retries})"
+            elif exc is None:
+                cause = f"the Dask scheduler dropped it ({future.status})"
+            else:
+                cause = f"on the Dask worker: {type(exc).__name__}: {exc}"
             record(name, _lost(by_name[name], "failed", cause))
             for d in downstream(name):
                 futures.pop(d).cancel()
