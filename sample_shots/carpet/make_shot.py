@@ -132,10 +132,15 @@ KEYS = {  # frame: (rise, head_turn, flap, yaw): crouched, standing, looking lef
 }
 
 
-def _key(frame: float) -> np.ndarray:
+def _key(frame: float, *, ease: bool = False) -> np.ndarray:
+    """The keyed values at a frame, linear between keys or eased (slow in, slow out)."""
     frames = np.array(sorted(KEYS))
     values = np.array([KEYS[f] for f in frames])
-    return np.array([np.interp(frame, frames, values[:, k]) for k in range(values.shape[1])])
+    i = int(np.clip(np.searchsorted(frames, frame, side="right") - 1, 0, len(frames) - 2))
+    t = np.clip((frame - frames[i]) / (frames[i + 1] - frames[i]), 0.0, 1.0)
+    if ease:
+        t = t * t * (3.0 - 2.0 * t)
+    return values[i] + (values[i + 1] - values[i]) * t
 
 
 def model_pose(frame: int) -> Pose:
@@ -146,10 +151,10 @@ def model_pose(frame: int) -> Pose:
 
 
 def drawn_pose(frame: int) -> Pose:
-    """The animator's pose: the model's keys a frame ahead (the head leads the turn) and
+    """The animator's pose: the model's keys eased in and out (the model goes linearly) and
     pushed further, squashed while crouched and stretched as it rises, the head bent
     further, widened and leaning into the look, the sides bowed."""
-    rise, head_turn, flap, yaw = _key(frame + 1.0)
+    rise, head_turn, flap, yaw = _key(frame, ease=True)
     stretch = 1.0 + 0.15 * np.sin(np.pi * np.clip((frame - 1) / 5.0, 0.0, 1.0))  # up to 1.15 mid-rise
     crouch = 1.0 if frame > 2 else 0.85  # a squash before it rises
     return Pose(floor=1.45, rise=rise * stretch * crouch, head_radius=0.34 / np.sqrt(stretch * crouch),
