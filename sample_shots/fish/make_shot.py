@@ -332,16 +332,15 @@ def make_fin_texture(base: int, size: int = 256) -> np.ndarray:
     return np.concatenate([colour, np.clip(matte, 0.0, 1.0)[..., None]], axis=2)
 
 
-def make_eye_texture(pupil_u: float, width: int = 128, height: int = 64) -> np.ndarray:
-    """An eye: white with a dark pupil at (pupil_u, 0.55) and a small highlight. The near eye
-    looks forward and out at u = 0.2; the far eye, turned 180° about y, at u = 0.8."""
+def make_eye_texture(width: int = 128, height: int = 64) -> np.ndarray:
+    """An eye: white, with a dark pupil round the north pole (v > 0.8) and a small highlight
+    in it. The eye is turned so its pole looks forward and out toward the viewer, which also
+    keeps the sphere's poles off its silhouette."""
     v, u = np.mgrid[0:height, 0:width] / np.array([height, width])[:, None, None]
     v = 1.0 - v
-    du = (u - pupil_u + 0.5) % 1.0 - 0.5
-    r = np.hypot(du * 2.0, v - 0.55)
     tex = np.full((height, width, 3), 0.96)
-    tex[r < 0.16] = [0.05, 0.05, 0.08]
-    tex[np.hypot(du * 2.0 + 0.04, v - 0.62) < 0.035] = [1.0, 1.0, 1.0]
+    tex[v > 0.8] = [0.05, 0.05, 0.08]
+    tex[(v > 0.86) & (v < 0.93) & (np.abs(u - 0.6) < 0.06)] = [1.0, 1.0, 1.0]
     return tex
 
 
@@ -378,8 +377,8 @@ def write_model() -> None:
     for name, position in EYES.items():
         eye = write_usd_mesh(model, f"/Fish/{name}", uv_sphere(EYE_RADIUS, 24, 12))
         eye.AddTranslateOp().Set(Gf.Vec3d(*position))
-        if position[2] < 0:  # the far eye looks out of the far side: turned about y, its pupil mirrored in u
-            eye.AddRotateYOp().Set(180.0)
+        eye.AddRotateYOp().Set(30.0)  # the pole (pupil), turned from +y to +z, looks forward and out
+        eye.AddRotateXOp().Set(90.0)
     model.GetRootLayer().Save()
 
 
@@ -424,7 +423,7 @@ def write_markers(lines_per_frame: dict[int, dict]) -> None:
 
 #: Each layer's model prim, texture and the scope of its marker pairs.
 LAYER_ASSETS = {"Body": "body.png", "FinTop": "fin_dorsal.png", "FinTail": "fin.png", "FinSide": "fin.png",
-                "EyeFar": "eye_far.png", "EyeNear": "eye_near.png"}
+                "EyeFar": "eye.png", "EyeNear": "eye.png"}
 
 
 def _node(name: str, node_type: str, body: str, indent: str = "    ") -> str:
@@ -494,8 +493,7 @@ def main() -> None:
     write_png8(HERE / "body.png", make_body_texture())
     write_png8(HERE / "fin_dorsal.png", make_fin_texture(1))
     write_png8(HERE / "fin.png", make_fin_texture(0))
-    write_png8(HERE / "eye_near.png", make_eye_texture(0.2))
-    write_png8(HERE / "eye_far.png", make_eye_texture(0.8))
+    write_png8(HERE / "eye.png", make_eye_texture())
     write_png8(HERE / "plate.png", make_plate())
     write_model()
     write_camera()
