@@ -157,7 +157,7 @@ def cmd_new(args) -> int:
 
 
 def cmd_jobspec(args) -> int:
-    from .jobspec import write_openjd
+    from .jobspec import opencue_spec, write_openjd
 
     shot = load_shot(args.shot, cache_dir=args.cache)
     frames = parse_frames(args.frames) if args.frames else shot.frames
@@ -166,11 +166,22 @@ def cmd_jobspec(args) -> int:
         why = f"frames {outside} are outside the shot's range {shot.frames[0]}-{shot.frames[-1]}" if outside else "--batch must be at least 1"
         print(f"celtex: {why}", file=sys.stderr)
         return EXIT_USAGE
-    text = write_openjd(shot, frames, args.output, batch=args.batch)
+    if args.format == "openjd":
+        text = write_openjd(shot, frames, args.output, batch=args.batch)
+        how = f"run it with `openjd run {args.output}`, or submit it to a farm that reads Open Job Description"
+    else:
+        try:
+            text = opencue_spec(shot, frames, batch=args.batch, show=args.show) + "\n"
+        except ValueError as exc:
+            print(f"celtex: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        how = "submit it with pycue's opencue.api.launchSpec"
+        if args.output is not None:
+            args.output.write_text(text)
     if args.output is None:
         print(text, end="")
     else:
-        print(f"wrote {args.output}: run it with `openjd run {args.output}`, or submit it to a farm that reads Open Job Description")
+        print(f"wrote {args.output}: {how}")
     return EXIT_OK
 
 
@@ -211,7 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.set_defaults(func=cmd_render if name == "render" else cmd_frame)
     p = shot_command("jobspec", "write a job template for a farm manager: a task per frame or batch, running celtex frame")
-    p.add_argument("--format", choices=["openjd"], default="openjd", help="Open Job Description (jobtemplate-2023-09, JSON)")
+    p.add_argument("--format", choices=["openjd", "opencue"], default="openjd",
+                   help="openjd: an Open Job Description template (jobtemplate-2023-09, JSON); opencue: an OpenCue job spec (XML)")
+    p.add_argument("--show", help="opencue: the show (default: pyoutline's default_show)")
     p.add_argument("--frames", help="frames to render (default: the shot's range)")
     p.add_argument("--batch", type=int, metavar="N", help="N frames per task (default: one task per frame)")
     p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")

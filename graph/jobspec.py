@@ -1,4 +1,5 @@
-"""Job specs for farm managers: an Open Job Description job template for a shot.
+"""Job specs for farm managers: an Open Job Description job template, or an OpenCue job
+spec built with pyoutline, for a shot.
 
 DESIGN.md, "The engine contract": a single frame is one plain command, ``celtex frame SHOT N``,
 for any farm manager. The template (specification ``jobtemplate-2023-09``, as AWS Deadline
@@ -9,12 +10,15 @@ batch of ``batch`` frames (``celtex render --frames A-B`` in one process), so th
 find the shared entries in the cache instead of all computing them at once. The shot file, the
 cache folder (both on storage every render node sees; a farm's path mapping rules apply to
 them; defaults relative to the template's folder) and the ``celtex`` command are job parameters.
+The OpenCue spec has the same two steps as two layers, the second depending on the first and
+chunked ``batch`` frames a task.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shlex
 from pathlib import Path
 
 from .shot import Shot
@@ -92,3 +96,39 @@ def write_openjd(shot: Shot, frames: list[int], out: Path | None, *, batch: int 
     if out is not None:
         out.write_text(text)
     return text
+
+
+def opencue_spec(shot: Shot, frames: list[int], *, batch: int | None = None, show: str | None = None,
+                 celtex: str = "celtex") -> str:
+    """The OpenCue job spec (XML, as ``pycue``'s ``launchSpec`` and ``cuerun`` submit it) built
+    with pyoutline: a ``shared`` layer rendering the first frame or batch, then a ``frames``
+    layer depending on it, chunked ``batch`` frames a task (OpenCue's ``#FRAME_START#`` and
+    ``#FRAME_END#`` tokens bound each chunk, so batches need a contiguous frame range).
+
+    Parameters
+    ----------
+    show
+        The OpenCue show (default: pyoutline's configured ``default_show``).
+    celtex
+        The celtex command on the render nodes.
+    """
+    from outline import Outline, cuerun
+    from outline.backend import cue
+    from outline.modules.shell import Shell
+
+    frames = sorted(frames)
+    if batch is not None and frames != list(range(frames[0], frames[-1] + 1)):
+        raise ValueError(f"OpenCue chunks are frame intervals: --batch needs a contiguous range, not {frame_ranges(frames)}")
+    size = batch or 1
+    base = [*shlex.split(celtex), "render" if batch else "frame", str(shot.path)]
+    frame_args = ["--frames", "#FRAME_START#-#FRAME_END#"] if batch else ["#IFRAME#"]
+    command = shlex.join([*base, *frame_args, "--cache", str(Path(shot.cache_dir).resolve()), "--quiet"])
+    job = Outline(f"celtex_{shot.path.parent.name}", shot=shot.path.parent.name, show=show)
+    shared = Shell("shared", command=command, range=frame_ranges(frames[:size]), chunk=size)
+    job.add_layer(shared)
+    if len(frames) > size:
+        rest = Shell("frames", command=command, range=frame_ranges(frames[size:]), chunk=size)
+        rest.depend_all(shared)
+        job.add_layer(rest)
+    job.set_frame_range(frame_ranges(frames))
+    return cue.serialize_simple(cuerun.OutlineLauncher(job))

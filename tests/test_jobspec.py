@@ -1,9 +1,12 @@
-"""Open Job Description job templates (issue 7): valid under openjd-model, one task per frame or
-batch covering every frame once, and run locally with openjd-cli's ``openjd run``."""
+"""Job specs for farm managers (issue 7): Open Job Description templates, valid under
+openjd-model, one task per frame or batch covering every frame once, run locally with
+openjd-cli's ``openjd run``; OpenCue job specs from pyoutline, their layers' commands run as a
+render node would."""
 
 import json
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import openjd.model as openjd
@@ -76,3 +79,44 @@ def test_openjd_cli_runs_the_template_and_renders_every_frame(tmp_path):
     # the first step computed the stages that do not vary in time; the other task found them
     assert run.stdout.count("/Graph/Scale                     1 computed") == 1
     assert run.stdout.count("/Graph/Scale                     1 cached") == 1
+
+
+def opencue_tasks(spec: str) -> dict[str, list[str]]:
+    """Each layer's task commands, with the frame tokens filled in as OpenCue's dispatcher does
+    for a chunk: ``#IFRAME#`` and ``#FRAME_START#`` its first frame, ``#FRAME_END#`` its last."""
+    job = ET.fromstring(spec).find("job")
+    out = {}
+    for layer in job.find("layers"):
+        frames, chunk = parse_frames(layer.findtext("range")), int(layer.findtext("chunk"))
+        out[layer.get("name")] = [
+            layer.findtext("cmd").replace("#IFRAME#", str(c[0])).replace("#FRAME_START#", str(c[0])).replace("#FRAME_END#", str(c[-1]))
+            for c in (frames[i:i + chunk] for i in range(0, len(frames), chunk))]
+    return out
+
+
+@pytest.mark.parametrize("batch", [None, 2])
+def test_opencue_spec_layers_cover_every_frame_once_and_its_commands_render_them(tmp_path, capsys, batch):
+    shot = write_toy_shot(tmp_path / "s", frames=5)
+    spec_file = tmp_path / "job.xml"
+    extra = ["--batch", str(batch)] if batch else []
+    assert main(["jobspec", str(shot), "--format", "opencue", "--show", "toys", "-o", str(spec_file), *extra]) == 0
+    spec = ET.fromstring(spec_file.read_text())
+    assert spec.findtext("show") == "toys"
+    (depend,) = spec.find("depends")
+    assert (depend.get("type"), depend.findtext("deplayer"), depend.findtext("onlayer")) == ("LAYER_ON_LAYER", "frames", "shared")
+    commands = opencue_tasks(spec_file.read_text())
+    assert len(commands["shared"]) == 1 and len(commands["frames"]) == (4 if batch is None else 2)
+    for layer in ("shared", "frames"):  # as a render node would, the shared layer first
+        for command in commands[layer]:
+            command = command.replace("celtex ", f"{BIN / 'celtex'} ", 1)
+            run = subprocess.run(command, shell=True, capture_output=True, text=True, timeout=120)
+            assert run.returncode == 0, run.stderr
+    for f in range(1, 6):
+        assert json.loads((shot.parent / f"render/toy.{f:04d}.json").read_text())["value"] == 6 + 10 * f + f
+    assert verify_cache(shot.parent / ".celtex/cache") == 1 + 1 + 5 + 5
+
+
+def test_opencue_batches_need_a_contiguous_range(tmp_path, capsys):
+    shot = write_toy_shot(tmp_path / "s", frames=5)
+    assert main(["jobspec", str(shot), "--format", "opencue", "--frames", "1,2,4", "--batch", "2"]) == 2
+    assert "--batch needs a contiguous range, not 1-2,4" in capsys.readouterr().err
