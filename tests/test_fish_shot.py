@@ -1,0 +1,85 @@
+"""The fish sample shot end to end (paper §7, Figure 15): six layers sharing one drawing."""
+
+import importlib.util
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from celtex.graph.cli import main
+from celtex.nodes.colour import to_scene_linear
+from celtex.nodes.imageio import read_image
+
+ROOT = Path(__file__).resolve().parent.parent
+FISH = ROOT / "sample_shots" / "fish"
+# The shot's own design (the drawn body outline per frame), under its own name: the ball's
+# test imports the ball's generator as ``make_shot``.
+_spec = importlib.util.spec_from_file_location("fish_make_shot", FISH / "make_shot.py")
+make_shot = sys.modules["fish_make_shot"] = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(make_shot)
+
+sys.path.insert(0, str(ROOT / "tests"))
+from test_ball_shot import alpha_edge  # noqa: E402
+
+SRGB = "sRGB Encoded Rec.709 (sRGB)"
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory) -> Path:
+    """A copy of the fish shot with its first and last frames rendered from a clean cache."""
+    shot_dir = tmp_path_factory.mktemp("fish") / "fish"
+    shutil.copytree(FISH, shot_dir, ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
+    assert main(["render", str(shot_dir / "shot.usda"), "--frames", "1,12", "--workers", "2", "--quiet"]) == 0
+    return shot_dir
+
+
+def test_first_and_last_frames_render_and_the_body_sits_on_the_drawn_outline(rendered):
+    distances = []
+    for frame in (1, 12):
+        preview = read_image(rendered / "render" / f"fish.{frame:04d}.png")
+        assert preview.pixels.shape == (320, 480, 4)
+        body = read_image(rendered / "render" / "layers" / f"fish_body.{frame:04d}.exr")
+        edge = alpha_edge(body.channel("A"))
+        distances.append(cKDTree(make_shot.body_outline(frame, n=4000)).query(edge)[0].mean())
+    print("mean distance of the body layer's alpha edge to the drawn body outline (px):", distances)
+    assert max(distances) < 1.5, distances  # mean px from the alpha = 0.5 contour to the designed centreline
+
+
+def test_the_tail_fin_shows_the_plate_through_it_as_its_matte_says(rendered):
+    frame = read_image(rendered / "render" / "fish.0012.exr")
+    tail = read_image(rendered / "render" / "layers" / "fish_fin_tail.0012.exr")
+    body = read_image(rendered / "render" / "layers" / "fish_body.0012.exr")
+    art = read_image(FISH / "art" / "0012.png").pixels[..., :3]
+    fin_texture = read_image(FISH / "fin.png").pixels
+    plate = to_scene_linear(read_image(FISH / "plate.png").pixels[..., :3], SRGB)
+
+    alpha = tail.channel("A")
+    # Fin pixels well inside the fin (not its antialiased edge), off the body and 3 px from any ink.
+    interior = ndimage.minimum_filter(alpha, size=5) > 0.05
+    no_ink = ndimage.minimum_filter(art.min(axis=2), size=7) > 0.85
+    chosen = interior & no_ink & (body.channel("A") == 0)
+    assert chosen.sum() > 200, chosen.sum()
+
+    a = alpha[chosen][:, None]
+    fin_premult = np.stack([tail.channel(c)[chosen] for c in "RGB"], axis=1)
+    result = np.stack([frame.channel(c)[chosen] for c in "RGB"], axis=1)
+    behind = plate[chosen]
+    # The matte: the fin is semi-transparent, its opacity within the painted matte's range.
+    matte = fin_texture[..., 3]
+    assert a.min() >= matte.min() - 0.02 and a.max() <= matte.max() + 0.02, (a.min(), a.max())
+    assert a.max() < 0.9
+    # The fin's own colour is the texture's (scene-linear), not the plate's.
+    texture_linear = to_scene_linear(fin_texture[..., :3], SRGB).reshape(-1, 3)
+    straight = fin_premult / a
+    assert np.all(straight >= texture_linear.min(axis=0) - 0.02) and np.all(straight <= texture_linear.max(axis=0) + 0.02)
+    # The frame is the fin over the plate: between the two, in proportion to the matte.
+    assert np.allclose(result, fin_premult + (1 - a) * behind, atol=2e-3)
+    weight = np.sum((result - behind) * (straight - behind), axis=1) / np.sum((straight - behind) ** 2, axis=1)
+    print("fin pixels:", len(a), "opacity", float(a.min()), "-", float(a.max()),
+          "largest |weight - opacity|:", float(np.abs(weight - a[:, 0]).max()))
+    assert np.allclose(weight, a[:, 0], atol=0.02)
+    assert np.percentile(np.linalg.norm(result - behind, axis=1), 50) > 0.02  # the fin visibly tints the plate
