@@ -73,6 +73,7 @@ def marker_pairs(case: TruthCase, truth: dict) -> list[MarkerPairSamples]:
 
 
 def celtex_warp(case: TruthCase, pairs, distance: str) -> dict:
+    """The undeformed model warped by §5 (``distance`` "world" or "surface") and its uv-image."""
     warped = warp_mesh_points(case.model.points, case.camera, pairs, triangles=case.model.triangles,
                               distance=distance)
     return render_uv_image(replace(case.model, points=warped), case.camera)

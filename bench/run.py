@@ -136,6 +136,7 @@ def plots(by_size: list[dict], by_triangles: list[dict], shots: list[dict], qual
         ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel="seconds (median, min–max)",
                title="per-stage time of one frame (this run, this machine)")
         ax.set_xticks(xs, [str(v) for v in xs])
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         ax.legend(fontsize=8, ncol=2)
         fig.savefig(RESULTS / name, dpi=100)
         plt.close(fig)
@@ -147,9 +148,11 @@ def plots(by_size: list[dict], by_triangles: list[dict], shots: list[dict], qual
     fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
     v = np.array([r["vertices"] for r in by_triangles], float)
     t = np.array([r["stages"]["warp"]["median"] for r in by_triangles])
-    slope = np.polyfit(np.log(v), np.log(t), 1)[0]
-    ax.loglog(v, t, "o-", label=f"warp (log-log slope {slope:.2f})")
-    ax.loglog(v, t[0] * v / v[0], "k:", label="linear in vertices")
+    slope = np.log(t[-1] / t[-2]) / np.log(v[-1] / v[-2])
+    fixed, per_vertex = np.polyfit(v, t, 1)[::-1]
+    ax.loglog(v, t, "o-", label=f"warp (log-log slope {slope:.2f} over the last two)")
+    ax.loglog(v, fixed + per_vertex * v, "k:",
+              label=f"{fixed * 1e3:.0f} ms + {per_vertex * 1e6:.1f} µs per vertex (least squares)")
     ax.set(xlabel="model vertices", ylabel="warp seconds (median)", title="warp time against vertex count")
     ax.legend()
     fig.savefig(RESULTS / "warp_growth.png", dpi=100)
