@@ -1,4 +1,4 @@
-"""Make the carpet shot: a magic carpet on a staircase landing that stands up, bends its
+"""Make the carpet shot: a magic carpet at the foot of a staircase stands up, bends its
 head over and looks around (paper §7, Figure 14; the carpet of Figures 2, 3 and 9).
 
 Two carpets are designed here, both swept surfaces ``x = (u - 1/2) w(v)``, ``(y, z) =
@@ -12,17 +12,21 @@ the back border v = 1), turned about the vertical to look around (:func:`surface
   straight sides.
 * The **drawings** (art/) are the animator's carpet, posed by :func:`drawn_pose`: the
   same feature arrangement (four borders, an upper and a lower silhouette, §3) but
-  squashed as it crouches, stretched as it stands, the head leaning ahead of the turn, the
-  sides bowed and the head widened. Its ink lines are the analytic feature curves of that
+  eased in and out between the keys where the model moves linearly, squashed as it
+  crouches, stretched as it stands, the head bent further, leaning into the look and
+  widened, the sides bowed. Its ink lines are the analytic feature curves of that
   design — the border curves u = 0, 1 and v = 0, 1 and the silhouette rulings where the
   surface turns away from the eye — projected by the shot camera; only *which parts are
   hidden* is decided with a depth map of the designed surface (:func:`drawn_features`).
   They are inked with a pen line of varying width that wobbles a little.
 
 The artist's rough strokes (each feature traced loosely, a few pixels off the ink) go into
-markers.usda, time-sampled per frame and held, with six marker pairs naming the model
-markers by selector (``border:u0`` ... ``silhouette:0`` = the longest silhouette, the
-upper; ``silhouette:1`` the lower).
+markers.usda, time-sampled per frame and held, with six to eight marker pairs a frame (the
+four borders, the upper and lower silhouettes, and the head's sides where the head hides
+the top of the rise and its u borders show as pieces of their own). Each names its model
+marker by a selector time-sampled per frame (``border:u0:1``, ``silhouette:0`` ...: index 0
+is the longest marker of the label), chosen as the artist would, looking at the model's
+markers (:func:`model_choices`).
 
 Run from anywhere: ``python sample_shots/carpet/make_shot.py``. It writes art/,
 texture.png, plate.png and the USD layers beside this file.
@@ -45,8 +49,8 @@ FRAMES = range(1, 13)
 N_U, N_V = 12, 40
 EYE, TARGET = (0.0, 1.7, 5.2), (0.0, 0.8, 0.0)
 VERTICAL_FOV = 32.0
-#: The carpet narrows by this fraction towards its tip (v = 1), so the lower silhouette (on the
-#: lip) is always shorter than the upper (over the head): ``silhouette:0`` is the upper one.
+#: The carpet narrows by this fraction over the last fifth of its length, to its tip (v = 1),
+#: as a worn runner does: the lip sits a little inside the head's sides.
 TAPER = 0.2
 
 
@@ -61,8 +65,8 @@ class Pose:
 
     ``floor``, ``rise``, ``flap``: straight run lengths; ``head_radius``, ``head_turn``
     (degrees): the bend forward over the top; ``lip_radius``, ``lip_turn``: the curl out at
-    the flap's foot; ``yaw``: the head's turn about the vertical (degrees, + to screen
-    left), reached over the rise; ``lean``: sideways shift of the head (world units);
+    the flap's foot; ``yaw``: the head's turn about the vertical (degrees, about +y),
+    reached gradually over the rise; ``lean``: sideways shift of the head (world units);
     ``width`` at the floor and ``head_width`` at the head; ``bow``: outward bulge of the
     sides halfway up the rise.
     """
@@ -116,7 +120,7 @@ def surface(pose: Pose, st: np.ndarray) -> np.ndarray:
     x = (u - 0.5) * 2.0 * half
     yaw = np.radians(pose.yaw) * ease
     c, s_ = np.cos(yaw), np.sin(yaw)
-    x, z = c * x + s_ * z, -s_ * x + c * z  # about the vertical through the foot of the rise
+    x, z = c * x + s_ * z, -s_ * x + c * z  # about the vertical through the floor run's back end (z = 0)
     return np.column_stack([x + pose.lean * ease, y, z])
 
 
@@ -168,7 +172,7 @@ class Feature:
     """One visible piece of a drawn feature curve: its label, image points and parameters."""
 
     label: str  # "border:u0" .. "silhouette:upper" / "silhouette:lower"
-    xy: np.ndarray  # (n, 2) image points, about 0.5 px apart
+    xy: np.ndarray  # (n, 2) image points, dense along the curve
     st: np.ndarray  # (n, 2) where on the designed carpet
 
 
@@ -204,7 +208,9 @@ def drawn_features(frame: int, *, min_length: float = 10.0) -> tuple[Feature, ..
 
     The curves are analytic (:func:`_feature_curves`, projected by :func:`camera`); a
     point is hidden where the designed surface's depth map, rendered at the shot's
-    resolution, holds something nearer by more than 2 % of its depth. Pieces shorter
+    resolution, holds something nearer by more than 2 % of its depth in the point's pixel
+    or the pixels above and below it (a curve on the outline sees its own surface there,
+    not what is behind it). Pieces shorter
     than ``min_length`` px (where a curve dips behind an edge) are dropped.
     """
     from celtex.nodes.uv_render import render_uv_image
@@ -241,8 +247,10 @@ def _normals(xy: np.ndarray) -> np.ndarray:
 
 def ink_lines(frame: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """The inked lines of a frame: each visible feature piece resampled 0.5 px apart with
-    a small low-frequency wobble off the designed curve (the pen's hand, under a pixel) and
-    a pen width (2 - 3.5 px) that swells and thins along the stroke; (centreline, width)."""
+    a small low-frequency wobble off the designed curve (the pen's hand, a pixel at most)
+    and a pen width that swells and thins along the stroke (2 - 3.4 px, tapering to 1.2 px
+    at its ends); (centreline, width). The centrelines are the drawing's ink, the truth
+    the shot's tests measure the render against."""
     rng = np.random.default_rng(frame)
     lines = []
     for feature in drawn_features(frame):
@@ -366,8 +374,9 @@ def rough_stroke(frame: int, path: np.ndarray, seed: int, spacing: float = 22.0)
 def make_texture(width: int = 256, height: int = 640) -> np.ndarray:
     """A hand-knotted-looking rug: a madder-red field with a central medallion of indigo,
     ivory and gold lozenges, corner spandrels, an indigo main border with a running zigzag
-    between ivory guard stripes, all edges slightly uneven, the colours abrashed (banded
-    unevenly as hand-dyed wool is) and the knots showing as a fine two-pixel weave. u runs across (image x), v along (image row 0 = v = 1)."""
+    between ivory guard stripes, ivory spots down the field, all edges slightly uneven, the
+    colours abrashed (banded unevenly, as hand-dyed wool is) and the knots showing as a
+    fine four-pixel weave. u runs across (image x), v along (image row 0 is v = 1)."""
     rng = np.random.default_rng(11)
     v, u = np.mgrid[0:height, 0:width] / np.array([height, width])[:, None, None]
     v = 1.0 - v
@@ -396,10 +405,10 @@ def make_texture(width: int = 256, height: int = 640) -> np.ndarray:
             corner = np.abs(x - sx + jitter) / 0.05 + np.abs(y - sy + jitter) / 0.07
             tex[corner < 1.0] = indigo
             tex[corner < 0.55] = gold
-    for fy in np.linspace(0.16, 0.84, 7):  # small stars in the field, down both sides
+    for fy in np.linspace(0.16, 0.84, 7):  # ivory spots down both sides of the field
         for fx in (0.085, 0.315):
-            star = np.hypot(x - fx, (y - fy) * 0.6)
-            tex[(star < 0.012) & (lozenge > 1.0)] = ivory
+            spot = np.hypot(x - fx, (y - fy) * 0.6)
+            tex[(spot < 0.012) & (lozenge > 1.0)] = ivory
     abrash = 1.0 + 0.06 * np.sin(2 * np.pi * (v * 5.3 + 0.4 * np.sin(v * 17)))[..., None]
     knots = 1.0 + 0.05 * (np.sin(np.pi * u * width / 2.0) * np.sin(np.pi * v * height / 2.0))[..., None] ** 2
     return np.clip(tex * abrash * knots, 0.0, 1.0)
