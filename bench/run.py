@@ -9,7 +9,8 @@ one-stroke edit, with 1 and 2 local workers, and with Dask where ``celtex render
 bench_*.py, each as a separate Python process so that no measurement inherits another's
 caches, compiled shaders or memory. It prints the report and writes it, with the raw
 results (results.json), the plots and the quality pictures, to bench/results/.
-``--quick`` runs one repeat of each timing (for trying the runner out).
+``--quick`` runs one repeat of each timing (for trying the runner out). A full run takes
+about 10 minutes on a 2-core machine.
 """
 
 from __future__ import annotations
@@ -194,7 +195,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one repeat per timing")
     args = parser.parse_args()
-    repeats = ["--repeats", "1" if args.quick else "3"]
+    repeats = ["--repeats", "1" if args.quick else "5"]  # a frame's stages
+    shot_repeats = ["--repeats", "1" if args.quick else "3"]  # a whole shot, three renders each
     RESULTS.mkdir(exist_ok=True)
     started = time.perf_counter()
 
@@ -204,10 +206,10 @@ def main() -> None:
     by_triangles = [next(r for r in by_size if r["size"] == BASE_SIZE) if n == BASE_TRIANGLES else
                     measure("stages.py", "--size", str(BASE_SIZE), "--triangles", str(n), *repeats)
                     for n in TRIANGLES]
-    shots = [measure("shot.py", "--workers", str(w), *repeats) for w in (1, 2)]
+    shots = [measure("shot.py", "--workers", str(w), *shot_repeats) for w in (1, 2)]
     dask = has_dask_scheduler()
     if dask:
-        shots.append(measure("shot.py", "--workers", "2", "--scheduler", "dask", *repeats))
+        shots.append(measure("shot.py", "--workers", "2", "--scheduler", "dask", *shot_repeats))
     quality = [measure("quality.py", "--case", case, "--figure", str(RESULTS / f"quality_{case}.png"))
                for case in QUALITY_CASES]
     transcripts = {p.name: transcript(p) for p in sorted(HERE.glob("bench_*.py"))}
@@ -220,9 +222,10 @@ def main() -> None:
         f"Machine: {platform.node()}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
         f"Python {platform.python_version()}, OpenGL {gl_renderer()}.",
         "",
-        "**These timings compare only with each other: same run, same machine.** Each is the median of "
-        f"{repeats[1]} runs (min–max in brackets), every measurement in its own process; stage timings "
-        "use one BLAS thread.",
+        "**These timings compare only with each other: same run, same machine** (and other work on the "
+        f"machine shows in them). Each is the median of {repeats[1]} runs for a frame's stages and "
+        f"{shot_repeats[1]} for a shot (min–max in brackets), every measurement in its own process; "
+        "stage timings use one BLAS thread.",
         "",
         "## Per-stage time of one frame (ms)",
         "",
