@@ -58,10 +58,10 @@ def rendered(tmp_path_factory):
 
 def outputs(shot: Path, node: str, output: str, extension: str) -> dict[int, Path]:
     """Each frame's cached file of one node output, found through the shot's plan keys."""
-    cache = Cache(shot.parent / ".celtex" / "cache")
-    plan = make_plan(load_shot(shot), FRAMES, cache)
-    node_type = load_shot(shot).nodes[node].type.name
-    return {f: cache.folder(node_type) / f"{plan.keys[f][node]}.{output}.{extension}" for f in FRAMES}
+    cache, loaded = Cache(shot.parent / ".celtex" / "cache"), load_shot(shot)
+    plan = make_plan(loaded, FRAMES, cache)
+    folder = cache.folder(loaded.nodes[node].type.name)
+    return {f: folder / f"{plan.keys[f][node]}.{output}.{extension}" for f in FRAMES}
 
 
 def test_first_and_last_frames_render_from_a_clean_cache(rendered):
@@ -77,8 +77,8 @@ def test_first_and_last_frames_render_from_a_clean_cache(rendered):
 
 
 def test_every_frames_marker_pairs_find_the_model_features_they_name(rendered):
-    """Five to eight pairs a frame (the four borders, the head's sides where they show, the
-    upper and lower silhouettes), each naming a model marker that is there on its frame and
+    """Six to eight pairs a frame (the four borders, the upper and lower silhouettes, the
+    head's sides where they show as pieces of their own), each naming a model marker that is there on its frame and
     is the feature the shot means: the u borders' pieces from the front edge and on the
     head, the fold over the head above the lip's foot."""
     shot, _ = rendered
