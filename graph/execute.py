@@ -1,4 +1,5 @@
-"""Executors: run a plan's tasks in this process or in a local process pool.
+"""Executors: run a plan's tasks in this process or in a local process pool (or on Dask
+distributed, see farm.py).
 
 Tasks run as soon as their upstream tasks are done; a failed task fails only the tasks that
 need it, so the other frames finish. After the run, terminal outputs are written where the

@@ -23,8 +23,11 @@ from distributed import Client, LocalCluster
 from test_engine import verify_cache
 from toy_shot import write_toy_shot
 
-from celtex.graph.cache import MANIFEST, TMP_PREFIX
+from celtex.graph.cache import MANIFEST, TMP_PREFIX, Cache
 from celtex.graph.cli import main
+from celtex.graph.evaluate import make_plan
+from celtex.graph.farm import make_units
+from celtex.graph.shot import load_shot
 
 CELTEX = [sys.executable, "-m", "celtex.graph.cli"]
 ROOT = Path(__file__).resolve().parent.parent
@@ -185,3 +188,18 @@ def test_an_unreachable_scheduler_or_a_batch_without_one_is_a_usage_error(tmp_pa
     assert main(["render", str(shot), "--quiet", "--batch", "2"]) == 2
     assert "go with --scheduler" in capsys.readouterr().err
     assert not (shot.parent / "render").exists()
+
+
+def test_batches_hold_frame_specific_tasks_and_shared_stages_are_units_of_their_own(tmp_path):
+    shot = load_shot(write_toy_shot(tmp_path / "s", frames=5))
+    plan = make_plan(shot, shot.frames, Cache(shot.cache_dir))
+    units = make_units(plan, 2)
+    names = [u.name.split("-")[0] if not u.name.startswith("frames") else u.name for u in units]
+    assert names == ["toy_source", "toy_scale", "frames-1-2", "frames-3-4", "frames-5-5"]
+    for unit in units[2:]:  # Source2 and Sum of each of its frames, upstream first
+        assert [(t.node, t.frame) for t in unit.tasks] == [
+            (n, f) for f in range(int(unit.name.split("-")[1]), int(unit.name.split("-")[2]) + 1)
+            for n in ("/Graph/Source2", "/Graph/Sum")]
+        assert unit.deps == [units[1].name]  # Sum reads the shared Scale (which reads Source)
+    assert units[1].deps == [units[0].name] and not units[0].deps
+    assert len(make_units(plan, None)) == len(plan.tasks) == 1 + 1 + 5 + 5
