@@ -37,8 +37,10 @@ __all__ = ["TraceNode", "TraceResult", "read_strokes", "read_traces", "scissors_
 _FORWARD = np.array([[0, 1], [1, -1], [1, 0], [1, 1]])
 
 # Cost per px of distance when snapping a stroke point: the centre of the nearest line wins
-# over a slightly cheaper line a few pixels farther away.
-_SNAP_DISTANCE_COST = 0.1
+# over a slightly cheaper line a few pixels farther away. A thick line's centre costs about
+# 0.6 less than a 2 px line's, so at 0.1 per px a point on a thin fin edge snapped onto a
+# thick outline 5 px away, and the trace hooked along it.
+_SNAP_DISTANCE_COST = 0.3
 
 
 @dataclass(frozen=True)
