@@ -46,7 +46,7 @@ YAW_DEG = 20.0
 EYE_RADIUS = 0.12
 #: The eyes stand off the head, one each side, placed so that under the roll the far one shows
 #: whole above the head's outline and the near one whole inside it: neither is hidden.
-EYES = {"EyeNear": np.array([1.0, 0.7, 0.56]), "EyeFar": np.array([1.0, 0.7, -0.56])}
+EYES = {"EyeNear": np.array([0.85, 0.74, 0.68]), "EyeFar": np.array([0.85, 0.74, -0.68])}
 
 
 @dataclass(frozen=True)
@@ -280,7 +280,7 @@ def make_art(frame: int, lines: dict) -> np.ndarray:
 def rough_stroke(points: np.ndarray, closed: bool, seed: int, n: int = 16) -> np.ndarray:
     """The artist's loose trace of an inked line: n points along it, each 1.5-3.5 px off.
 
-    An open line is traced along its longest visible run, starting and ending 8 px (at most 20%) inside
+    An open line is traced along its longest visible run, starting and ending on the ink 3 px inside
     its ends and close to the ink there, so the trace does not turn the corner onto the
     next edge of a fin.
     """
@@ -288,7 +288,7 @@ def rough_stroke(points: np.ndarray, closed: bool, seed: int, n: int = 16) -> np
         runs = np.split(np.arange(len(points)), np.nonzero(np.linalg.norm(np.diff(points, axis=0), axis=1) > 4.0)[0] + 1)
         points = points[max(runs, key=len)]
         s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-        inset = min(8.0, 0.2 * s[-1])
+        inset = min(3.0, 0.2 * s[-1])
         points = points[(s >= inset) & (s <= s[-1] - inset)]
         n = int(np.clip(s[-1] / 6.0, 4, n))
     index = np.linspace(0, len(points), n, endpoint=False).astype(int) if closed else np.linspace(0, len(points) - 1, n).astype(int)
