@@ -83,3 +83,22 @@ def test_the_tail_fin_shows_the_plate_through_it_as_its_matte_says(rendered):
           "largest |weight - opacity|:", float(np.abs(weight - a[:, 0]).max()))
     assert np.allclose(weight, a[:, 0], atol=0.02)
     assert np.percentile(np.linalg.norm(result - behind, axis=1), 50) > 0.02  # the fin visibly tints the plate
+
+
+def test_the_nearer_layer_wins_where_layers_overlap(rendered):
+    """The pectoral fin stands off the body toward the camera: where they overlap, the
+    composite (ordered per pixel by depth) shows the semi-transparent fin over the body."""
+    frame = read_image(rendered / "render" / "fish.0012.exr")
+    layers = {name: read_image(rendered / "render" / "layers" / f"fish_{name}.0012.exr")
+              for name in ("body", "fin_side")}
+    art = read_image(FISH / "art" / "0012.png").pixels[..., :3]
+    no_ink = ndimage.minimum_filter(art.min(axis=2), size=7) > 0.85
+    rgba = {name: np.stack([image.channel(c) for c in "RGBA"], axis=-1) for name, image in layers.items()}
+    result = np.stack([frame.channel(c) for c in "RGBA"], axis=-1)
+    body_inside = ndimage.minimum_filter(rgba["body"][..., 3], size=3) > 0.999
+
+    side = no_ink & body_inside & (ndimage.minimum_filter(rgba["fin_side"][..., 3], size=5) > 0.05)
+    assert side.sum() > 100, side.sum()
+    s, b = rgba["fin_side"][side], rgba["body"][side]
+    assert np.allclose(result[side], s + (1 - s[:, 3:]) * b, atol=2e-3)  # the fin over the body
+    assert np.median(np.abs(result[side] - b)[:, :3].max(axis=1)) > 0.02  # and visibly so
