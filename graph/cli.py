@@ -41,7 +41,8 @@ def cmd_render(args) -> int:
     try:
         report = render(shot, frames, cache, workers=args.workers, out_dir=args.out,
                         progress=not args.quiet, explain=print if args.explain else None,
-                        scheduler=args.scheduler, batch=args.batch, retries=args.retries)
+                        scheduler=args.scheduler, batch=args.batch, retries=args.retries,
+                        sheets=not args.no_sheets)
     except OSError as exc:
         if args.scheduler is None:
             raise
@@ -62,6 +63,7 @@ def cmd_render(args) -> int:
 
 def cmd_frame(args) -> int:
     args.frames = str(args.frame)
+    args.no_sheets = True  # farm tasks run frames at once: sheets are for `render` and `contact-sheet`
     return cmd_render(args)
 
 
@@ -214,6 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--batch", type=int, metavar="N", help="with --scheduler: N frames per Dask task (default: one task per node and frame)")
             p.add_argument("--retries", type=int, default=0, metavar="N",
                            help="with --scheduler: run a task lost with a dying worker (or that raised) again up to N times")
+            p.add_argument("--no-sheets", action="store_true",
+                           help="do not restack the contact sheets (farm batches; `celtex contact-sheet` does it after)")
         else:
             p.add_argument("frame", type=int)
             p.set_defaults(workers=1, scheduler=None, batch=None, retries=0)

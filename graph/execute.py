@@ -184,7 +184,7 @@ def write_sheets(shot: Shot, out_dir: Path | None) -> list[Path]:
 
 def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None = 1, out_dir: Path | None = None,
            progress: bool = True, explain=None, scheduler: str | None = None, batch: int | None = None,
-           retries: int = 0) -> RunReport:
+           retries: int = 0, sheets: bool = True) -> RunReport:
     """Plan and run ``frames`` of ``shot``; ``explain(line)`` receives a line per node and frame.
 
     Without ``scheduler`` the tasks run in this process or a pool of ``workers`` processes;
@@ -211,7 +211,7 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
         outcomes = run_pool(shot, tasks, cache, bar, workers)
     report = RunReport(outcomes, plan)
     report.written = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
-    report.sheets = write_sheets(shot, out_dir)
+    report.sheets = write_sheets(shot, out_dir) if sheets else []
     if explain is not None:
         for frame, keys in sorted(plan.keys.items()):
             for node, key in keys.items():

@@ -39,7 +39,8 @@ def frame_ranges(frames: list[int]) -> str:
 
 def _script(frames: str, batch: int | None) -> dict:
     """``celtex frame SHOT N`` for one frame, ``celtex render SHOT --frames A-B`` for a batch."""
-    args = ["frame", "{{Param.ShotFile}}", frames] if batch is None else ["render", "{{Param.ShotFile}}", "--frames", frames]
+    args = ["frame", "{{Param.ShotFile}}", frames] if batch is None else \
+        ["render", "{{Param.ShotFile}}", "--frames", frames, "--no-sheets"]
     return {"actions": {"onRun": {"command": "{{Param.Celtex}}", "args": [*args, "--cache", "{{Param.CacheDir}}", "--quiet"]}}}
 
 
@@ -121,7 +122,7 @@ def opencue_spec(shot: Shot, frames: list[int], *, batch: int | None = None, sho
         raise ValueError(f"OpenCue chunks are frame intervals: --batch needs a contiguous range, not {frame_ranges(frames)}")
     size = batch or 1
     base = [*shlex.split(celtex), "render" if batch else "frame", str(shot.path)]
-    frame_args = ["--frames", "#FRAME_START#-#FRAME_END#"] if batch else ["#IFRAME#"]
+    frame_args = ["--frames", "#FRAME_START#-#FRAME_END#", "--no-sheets"] if batch else ["#IFRAME#"]
     command = shlex.join([*base, *frame_args, "--cache", str(Path(shot.cache_dir).resolve()), "--quiet"])
     job = Outline(f"celtex_{shot.path.parent.name}", shot=shot.path.parent.name, show=show)
     shared = Shell("shared", command=command, range=frame_ranges(frames[:size]), chunk=size)

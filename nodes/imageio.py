@@ -262,6 +262,7 @@ def write_exr(
     if "A" in channels:
         spec.alpha_channel = channels.index("A")
     spec.attribute("compression", compression)
+    spec.attribute("DateTime", "")  # no time stamp: the same pixels give the same bytes (cache, farm)
     for name, value in (attributes or {}).items():
         try:
             spec.attribute(name, value)

@@ -298,7 +298,7 @@ class TraceNode(NodeType):
     """Step (d): the artist's rough strokes snapped onto the ink (§4.4)."""
 
     name = "trace"
-    version = 1
+    version = 2  # 2: stroke points snap at 0.3 cost per px of distance, not 0.1
     doc = "Snap the artist's rough strokes to the ink with intelligent scissors, giving pixel chains (§4.4)."
     inputs = (Input("ink", "exr", "the drawing's ink matte from scan"),)
     params = (

@@ -149,3 +149,11 @@ def test_bad_writes_say_what_is_wrong(tmp_path: Path) -> None:
         write_exr(tmp_path / "a.exr", np.zeros((4, 4, 1)), ["Y"], attributes={"bad": object()})
     with pytest.raises(ImageWriteError, match="nowhere"):
         write_exr(tmp_path / "nowhere" / "a.exr", np.zeros((4, 4, 1)), ["Y"])
+
+
+def test_exr_carries_no_time_stamp_so_same_pixels_give_same_bytes(tmp_path: Path) -> None:
+    pixels = np.arange(48, dtype=np.float32).reshape(4, 4, 3)
+    write_exr(tmp_path / "a.exr", pixels, ("R", "G", "B"))
+    assert "DateTime" not in read_image(tmp_path / "a.exr").attributes
+    write_exr(tmp_path / "b.exr", pixels, ("R", "G", "B"))
+    assert (tmp_path / "a.exr").read_bytes() == (tmp_path / "b.exr").read_bytes()
