@@ -69,7 +69,7 @@ FINS = {
                   ("border:u0", "border:v1", "border:u1"), 1),
     "FinTail": Fin(((-2.85, -0.75), (-1.95, -0.13), (-2.85, 0.8), (-1.95, 0.13)), 0.0,
                    ("border:u0", "border:v0", "border:v1"), 0),
-    "FinSide": Fin(((-0.45, -0.4), (0.5, -0.17), (-0.45, 0.04), (0.5, 0.12)), 0.62,
+    "FinSide": Fin(((-0.4, -0.2), (0.45, 0.0), (-0.4, 0.2), (0.45, 0.28)), 0.62,
                    ("border:u0", "border:u1", "border:v0", "border:v1"), 0),
 }
 #: Layers in the composite's order; depth decides per pixel where they overlap.
