@@ -105,3 +105,24 @@ def _image_size(first: Path) -> tuple[int, int]:
         return spec.spec().full_width, spec.spec().full_height
     finally:
         spec.close()
+
+
+def copy_shot(shot: Path, dest_dir: Path) -> Path:
+    """Copy a shot's folder (without its cache and renders) to ``dest_dir``; sublayers that
+    point outside the folder are re-anchored as absolute paths, so the copy composes the
+    same. Returns the copy's shot layer. For trying edits on a shot without touching it."""
+    import shutil
+
+    from pxr import Sdf
+
+    shot = Path(shot).resolve()
+    shutil.copytree(shot.parent, dest_dir, ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
+    copy = Path(dest_dir) / shot.name
+    layer = Sdf.Layer.FindOrOpen(str(copy))
+    paths = []
+    for sub in layer.subLayerPaths:
+        source = (shot.parent / sub).resolve()
+        paths.append(sub if os.path.isabs(sub) or source.is_relative_to(shot.parent) else str(source))
+    layer.subLayerPaths = paths
+    layer.Save()
+    return copy

@@ -2,7 +2,6 @@
 
 import re
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -10,24 +9,18 @@ import pytest
 from pxr import Gf, Usd, UsdGeom
 from scipy.spatial import cKDTree
 
+from sample_shots import copy_sample_shot, load_design
+
 from celtex.graph.cli import main
 from celtex.nodes.imageio import read_image
 
-ROOT = Path(__file__).resolve().parent.parent
-BALL = ROOT / "sample_shots" / "ball"
-sys.path.insert(0, str(BALL))
-import make_shot  # noqa: E402  (the shot's own design: the drawn outline per frame)
+make_shot = load_design("ball")  # the shot's own design: the drawn outline per frame
 
 
 @pytest.fixture
 def ball(tmp_path) -> Path:
-    """A copy of the ball shot, its sublayer pointing at this checkout's standard graph."""
-    shot_dir = tmp_path / "ball"
-    shutil.copytree(BALL, shot_dir, ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
-    shot = shot_dir / "shot.usda"
-    shot.write_text(shot.read_text().replace("@../../nodes/standard_graph.usda@",
-                                             f"@{ROOT / 'nodes' / 'standard_graph.usda'}@"))
-    return shot
+    """A private copy of the ball shot."""
+    return copy_sample_shot("ball", tmp_path)
 
 
 def explain(shot: Path, capsys, frames: str) -> dict[tuple[int, str], str]:

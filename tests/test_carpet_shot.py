@@ -7,10 +7,7 @@ code's output.
 """
 
 import contextlib
-import importlib.util
 import re
-import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,15 +24,10 @@ from celtex.nodes.imageio import read_image
 from celtex.nodes.node_io import MARKERS_ROOT
 from celtex.nodes.warp import read_pairs, select_model_marker
 
+from sample_shots import copy_sample_shot, load_design
 from test_ball_shot import alpha_edge
 
-ROOT = Path(__file__).resolve().parent.parent
-CARPET = ROOT / "sample_shots" / "carpet"
-# the shot's own design (the drawn carpet's ink lines per frame), under its own name: the
-# ball's test imports the ball's make_shot
-_spec = importlib.util.spec_from_file_location("carpet_make_shot", CARPET / "make_shot.py")
-make_shot = sys.modules["carpet_make_shot"] = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(make_shot)
+make_shot = load_design("carpet")  # the shot's own design: the drawn carpet's ink lines per frame
 
 FRAMES = list(make_shot.FRAMES)
 
@@ -43,12 +35,8 @@ FRAMES = list(make_shot.FRAMES)
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory):
     """A copy of the carpet shot rendered once from a clean cache: (shot, --explain rows)."""
-    shot_dir = tmp_path_factory.mktemp("carpet") / "carpet"
-    shutil.copytree(CARPET, shot_dir, ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
-    shot = shot_dir / "shot.usda"
-    shot.write_text(shot.read_text().replace("@../../nodes/standard_graph.usda@",
-                                             f"@{ROOT / 'nodes' / 'standard_graph.usda'}@"))
-    out = shot_dir / "explain.txt"  # the CLI prints its explanation; a module fixture has no capsys
+    shot = copy_sample_shot("carpet", tmp_path_factory.mktemp("carpet"))
+    out = shot.parent / "explain.txt"  # the CLI prints its explanation; a module fixture has no capsys
     with open(out, "w") as stream, contextlib.redirect_stdout(stream):
         code = main(["render", str(shot), "--explain", "--quiet", "--workers", "2"])
     assert code == 0, out.read_text()

@@ -9,7 +9,6 @@ a lost frame back is celtex's ``--retries``.
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -20,6 +19,7 @@ import dask
 import OpenImageIO as oiio
 import pytest
 from distributed import Client, LocalCluster
+from sample_shots import copy_sample_shot
 from test_engine import verify_cache
 from toy_shot import write_toy_shot
 
@@ -30,7 +30,6 @@ from celtex.graph.farm import make_units
 from celtex.graph.shot import load_shot
 
 CELTEX = [sys.executable, "-m", "celtex.graph.cli"]
-ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture(scope="module")
@@ -103,12 +102,7 @@ def test_ball_on_dask_in_batches_is_byte_identical_to_the_pool(tmp_path, cluster
     address, _ = cluster
     shots = {}
     for name in ("pool", "dask"):
-        shot_dir = tmp_path / name
-        shutil.copytree(ROOT / "sample_shots" / "ball", shot_dir,
-                        ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
-        shots[name] = shot_dir / "shot.usda"
-        shots[name].write_text(shots[name].read_text().replace(
-            "@../../nodes/standard_graph.usda@", f"@{ROOT / 'nodes' / 'standard_graph.usda'}@"))
+        shots[name] = copy_sample_shot("ball", tmp_path / name)
     code, pool_summary, err = render(shots["pool"], capsys, "--frames", "1-3", "--workers", "2")
     assert code == 0, err
     code, dask_summary, err = render(shots["dask"], capsys, "--frames", "1-3", "--scheduler", address, "--batch", "2")

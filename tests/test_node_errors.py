@@ -13,37 +13,27 @@ from pathlib import Path
 import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+from sample_shots import copy_sample_shot
 from test_engine import verify_cache
 
 from celtex.graph.cli import main
 from celtex.nodes.imageio import read_image, write_png8
 
-ROOT = Path(__file__).resolve().parent.parent
-BALL = ROOT / "sample_shots" / "ball"
 FRAME = 2
 
 
 @pytest.fixture(scope="module")
 def warm_cache(tmp_path_factory) -> Path:
     """The ball's frames 1-2 rendered once, so that each case recomputes only what it breaks."""
-    shot = _copy_ball(tmp_path_factory.mktemp("warm"))
+    shot = copy_sample_shot("ball", tmp_path_factory.mktemp("warm"))
     assert main(["render", str(shot), "--frames", f"1-{FRAME}", "--quiet"]) == 0
     return shot.parent / ".celtex"
-
-
-def _copy_ball(where: Path) -> Path:
-    shot_dir = where / "ball"
-    shutil.copytree(BALL, shot_dir, ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
-    shot = shot_dir / "shot.usda"
-    shot.write_text(shot.read_text().replace("@../../nodes/standard_graph.usda@",
-                                             f"@{ROOT / 'nodes' / 'standard_graph.usda'}@"))
-    return shot
 
 
 @pytest.fixture
 def ball(tmp_path, warm_cache) -> Path:
     """A copy of the ball shot with a copy of the warm cache beside it."""
-    shot = _copy_ball(tmp_path)
+    shot = copy_sample_shot("ball", tmp_path)
     shutil.copytree(warm_cache, shot.parent / ".celtex")
     return shot
 
