@@ -13,6 +13,7 @@ from scipy.spatial import cKDTree
 from celtex.graph.cli import main
 from celtex.nodes.colour import to_scene_linear
 from celtex.nodes.imageio import read_image
+from test_ball_shot import alpha_edge
 
 ROOT = Path(__file__).resolve().parent.parent
 FISH = ROOT / "sample_shots" / "fish"
@@ -21,9 +22,6 @@ FISH = ROOT / "sample_shots" / "fish"
 _spec = importlib.util.spec_from_file_location("fish_make_shot", FISH / "make_shot.py")
 make_shot = sys.modules["fish_make_shot"] = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(make_shot)
-
-sys.path.insert(0, str(ROOT / "tests"))
-from test_ball_shot import alpha_edge  # noqa: E402
 
 SRGB = "sRGB Encoded Rec.709 (sRGB)"
 
