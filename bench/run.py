@@ -34,12 +34,21 @@ QUALITY_CASES = ("control", "ball", "stairs", "curl")
 STAGES = ("uv_render", "silhouette", "fit", "ghostbust", "trace", "warp", "render", "composite")
 
 
-def measure(script: str, *args: str) -> dict:
-    """Run one measurement script in a fresh process; its last stdout line is its JSON result."""
-    print(f"bench: {script} {' '.join(args)}", file=sys.stderr, flush=True)
+FAILURES: list[str] = []  # measurements that failed: reported, and make bench exits 1
+
+
+def measure(script: str, *args: str) -> dict | None:
+    """Run one measurement script in a fresh process; its last stdout line is its JSON result.
+    A failing one is recorded in FAILURES (its command and last error line) and gives None,
+    so the other measurements still run and report."""
+    command = f"{script} {' '.join(args)}"
+    print(f"bench: {command}", file=sys.stderr, flush=True)
     done = subprocess.run([sys.executable, str(HERE / script), *args], cwd=HERE, capture_output=True, text=True)
     if done.returncode != 0:
-        raise SystemExit(f"bench: {script} {' '.join(args)} failed ({done.returncode}):\n{done.stderr}")
+        print(done.stderr, file=sys.stderr)
+        last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
+        FAILURES.append(f"`{command}` exited {done.returncode}: {last}")
+        return None
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -100,7 +109,7 @@ def warp_table(rows: list[dict]) -> list[str]:
 def shot_table(rows: list[dict]) -> list[str]:
     lines = ["| scheduler | workers | frames | cold s | warm s | one-stroke edit s | frames/s (cold) | speed-up |",
              "|---|---|---|---|---|---|---|---|"]
-    base = rows[0]["fps"]
+    base = rows[0]["fps"] if rows else 1.0
     for r in rows:
         lines.append(f"| {r['scheduler']} | {r['workers']} | {r['frames']} | {seconds(r['cold'])} | "
                      f"{seconds(r['warm'])} | {seconds(r['edit'])} | {r['fps']:.2f} | {r['fps'] / base:.2f}× |")
@@ -118,37 +127,55 @@ def quality_table(rows: list[dict]) -> list[str]:
 
 
 def plots(by_size: list[dict], by_triangles: list[dict], shots: list[dict], quality: list[dict]) -> list[str]:
-    """Write the PNG plots; their file names."""
+    """Write the PNG plots of whatever measurements succeeded; their file names."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     written = []
-
-    def stage_plot(rows, x, xlabel, name):
-        fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
-        xs = [r[x] for r in rows]
-        for stage in STAGES:
-            med = np.array([r["stages"][stage]["median"] for r in rows])
-            lo = med - [r["stages"][stage]["min"] for r in rows]
-            hi = np.array([r["stages"][stage]["max"] for r in rows]) - med
-            ax.errorbar(xs, med, yerr=[lo, hi], marker="o", capsize=3, label=stage)
-        ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel="seconds (median, min–max)",
-               title="per-stage time of one frame (this run, this machine)")
-        ax.set_xticks(xs, [str(v) for v in xs])
-        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
-        ax.legend(fontsize=8, ncol=2)
-        fig.savefig(RESULTS / name, dpi=100)
+    for rows, draw, name in ((by_size, lambda ax: _stages(ax, by_size, "size", "image width = height (px), "
+                                                           "20k-triangle carpet"), "stages_by_resolution.png"),
+                             (by_triangles, lambda ax: _stages(ax, by_triangles, "triangles",
+                                                               "model triangles, 1024² image"), "stages_by_triangles.png"),
+                             (by_triangles[1:], lambda ax: _warp_growth(ax, by_triangles), "warp_growth.png"),
+                             (shots, lambda ax: _shots(ax, shots), "shot.png")):
+        if rows:
+            fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+            draw(ax)
+            fig.savefig(RESULTS / name, dpi=100)
+            plt.close(fig)
+            written.append(name)
+    if quality:
+        fig, axes = plt.subplots(1, 4, figsize=(14, 3.8), layout="constrained")
+        _quality(axes, quality)
+        fig.savefig(RESULTS / "quality.png", dpi=100)
         plt.close(fig)
-        written.append(name)
+        written.append("quality.png")
+    return written
 
-    stage_plot(by_size, "size", "image width = height (px), 20k-triangle carpet", "stages_by_resolution.png")
-    stage_plot(by_triangles, "triangles", "model triangles, 1024² image", "stages_by_triangles.png")
 
-    fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
-    v = np.array([r["vertices"] for r in by_triangles], float)
-    t = np.array([r["stages"]["warp"]["median"] for r in by_triangles])
+def _stages(ax, rows: list[dict], x: str, xlabel: str) -> None:
+    import matplotlib.ticker
+    import numpy as np
+
+    xs = [r[x] for r in rows]
+    for stage in STAGES:
+        med = np.array([r["stages"][stage]["median"] for r in rows])
+        lo = med - [r["stages"][stage]["min"] for r in rows]
+        hi = np.array([r["stages"][stage]["max"] for r in rows]) - med
+        ax.errorbar(xs, med, yerr=[lo, hi], marker="o", capsize=3, label=stage)
+    ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel="seconds (median, min–max)",
+           title="per-stage time of one frame (this run, this machine)")
+    ax.set_xticks(xs, [str(v) for v in xs])
+    ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    ax.legend(fontsize=8, ncol=2)
+
+
+def _warp_growth(ax, rows: list[dict]) -> None:
+    import numpy as np
+
+    v = np.array([r["vertices"] for r in rows], float)
+    t = np.array([r["stages"]["warp"]["median"] for r in rows])
     slope = np.log(t[-1] / t[-2]) / np.log(v[-1] / v[-2])
     fixed, per_vertex = np.polyfit(v, t, 1)[::-1]
     ax.loglog(v, t, "o-", label=f"warp (log-log slope {slope:.2f} over the last two)")
@@ -156,39 +183,35 @@ def plots(by_size: list[dict], by_triangles: list[dict], shots: list[dict], qual
               label=f"{fixed * 1e3:.0f} ms + {per_vertex * 1e6:.1f} µs per vertex (least squares)")
     ax.set(xlabel="model vertices", ylabel="warp seconds (median)", title="warp time against vertex count")
     ax.legend()
-    fig.savefig(RESULTS / "warp_growth.png", dpi=100)
-    plt.close(fig)
-    written.append("warp_growth.png")
 
-    fig, ax = plt.subplots(figsize=(6, 4), layout="constrained")
-    labels = [f"{r['scheduler']}\n{r['workers']} worker(s)" for r in shots]
+
+def _shots(ax, rows: list[dict]) -> None:
+    import numpy as np
+
     for k, phase in enumerate(("cold", "warm", "edit")):
-        med = np.array([r[phase]["median"] for r in shots])
-        err = [med - [r[phase]["min"] for r in shots], np.array([r[phase]["max"] for r in shots]) - med]
-        ax.bar(np.arange(len(shots)) + (k - 1) * 0.27, med, 0.27, yerr=err, capsize=3, label=phase)
-    ax.set_xticks(np.arange(len(shots)), labels)
-    ax.set(ylabel="seconds (median, min–max)", title=f"ball shot, {shots[0]['frames']} frames")
+        med = np.array([r[phase]["median"] for r in rows])
+        err = [med - [r[phase]["min"] for r in rows], np.array([r[phase]["max"] for r in rows]) - med]
+        ax.bar(np.arange(len(rows)) + (k - 1) * 0.27, med, 0.27, yerr=err, capsize=3, label=phase)
+    ax.set_xticks(np.arange(len(rows)), [f"{r['scheduler']}\n{r['workers']} worker(s)" for r in rows])
+    ax.set(ylabel="seconds (median, min–max)", title=f"ball shot, {rows[0]['frames']} frames")
     ax.legend()
-    fig.savefig(RESULTS / "shot.png", dpi=100)
-    plt.close(fig)
-    written.append("shot.png")
+
+
+def _quality(axes, rows: list[dict]) -> None:
+    import numpy as np
 
     metrics = (("st_error_mean", "mean |Δst|"), ("st_error_p95", "p95 |Δst|"),
                ("wrong_side", "wrong side of a fold"), ("coverage_error", "coverage error"))
-    methods = list(quality[0]["methods"])
-    fig, axes = plt.subplots(1, len(metrics), figsize=(14, 3.8), layout="constrained")
+    methods = list(rows[0]["methods"])
+    width = 0.8 / len(methods)
     for ax, (key, title) in zip(axes, metrics):
         for k, method in enumerate(methods):
-            values = [r["methods"][method][key] for r in quality]
-            ax.bar(np.arange(len(quality)) + (k - 1.5) * 0.2, values, 0.2, label=method)
-        ax.set_xticks(np.arange(len(quality)), [r["case"] for r in quality])
+            values = [r["methods"][method][key] for r in rows]
+            ax.bar(np.arange(len(rows)) + (k - (len(methods) - 1) / 2) * width, values, width, label=method)
+        ax.set_xticks(np.arange(len(rows)), [r["case"] for r in rows])
         ax.set_title(title)
     axes[0].legend(fontsize=8)
-    fig.suptitle("texture against ground truth, inside the drawing's outline (lower is better)")
-    fig.savefig(RESULTS / "quality.png", dpi=100)
-    plt.close(fig)
-    written.append("quality.png")
-    return written
+    axes[0].figure.suptitle("texture against ground truth, inside the drawing's outline (lower is better)")
 
 
 def main() -> None:
@@ -203,7 +226,7 @@ def main() -> None:
     by_size = [measure("stages.py", "--size", str(s), "--triangles", str(BASE_TRIANGLES), *repeats,
                        *(["--picture", str(RESULTS / "stages_frame.png")] if s == BASE_SIZE else []))
                for s in RESOLUTIONS]
-    by_triangles = [next(r for r in by_size if r["size"] == BASE_SIZE) if n == BASE_TRIANGLES else
+    by_triangles = [next((r for r in by_size if r and r["size"] == BASE_SIZE), None) if n == BASE_TRIANGLES else
                     measure("stages.py", "--size", str(BASE_SIZE), "--triangles", str(n), *repeats)
                     for n in TRIANGLES]
     shots = [measure("shot.py", "--workers", str(w), *shot_repeats) for w in (1, 2)]
@@ -212,6 +235,8 @@ def main() -> None:
         shots.append(measure("shot.py", "--workers", "2", "--scheduler", "dask", *shot_repeats))
     quality = [measure("quality.py", "--case", case, "--figure", str(RESULTS / f"quality_{case}.png"))
                for case in QUALITY_CASES]
+    by_size, by_triangles, shots, quality = ([r for r in rows if r is not None]
+                                             for rows in (by_size, by_triangles, shots, quality))
     transcripts = {p.name: transcript(p) for p in sorted(HERE.glob("bench_*.py"))}
     pngs = plots(by_size, by_triangles, shots, quality)
 
@@ -265,12 +290,16 @@ def main() -> None:
     ]
     for name, text in transcripts.items():
         report += [f"### {name}", "", "```", text, "```", ""]
+    if FAILURES:
+        report += ["## Failed measurements", "", *(f"- {f}" for f in FAILURES), ""]
     report.append(f"Whole bench: {time.perf_counter() - started:.0f} s.")
     text = "\n".join(report) + "\n"
     (RESULTS / "bench.md").write_text(text)
     (RESULTS / "results.json").write_text(json.dumps({"stages_by_size": by_size, "stages_by_triangles": by_triangles,
                                                       "shot": shots, "quality": quality}, indent=1))
     print(text)
+    if FAILURES:
+        sys.exit(f"bench: {len(FAILURES)} measurement(s) failed (listed at the end of the report)")
 
 
 if __name__ == "__main__":
