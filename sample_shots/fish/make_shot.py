@@ -3,12 +3,13 @@
 The model is crude and rigid, as in the paper: an ellipsoid body with a checkerboard
 texture, three fins as planar quads (dorsal, tail, and a pectoral fin on the near side) and
 two eyes as spheres, all under one transform that only drifts along and turns the fish back
-and forth (a yaw of ±20°) about a fixed roll of 35° (its back leans toward the camera, so
-the far eye shows above the head). Each part is its own layer in graph.usda, all sharing
-one drawing.
+and forth (a yaw of ±20°) about a fixed roll of 35° (its back leans toward the camera). The
+eyes stand off the head so that neither is hidden: the far one shows above the head, the
+near one inside its outline. Each part is its own layer in graph.usda, all sharing one
+drawing.
 
-The drawings are designed here as curves, not rendered from the model: per frame an egg
-shape sized like the body, a fatter head, fin edges bowed outwards and eye circles, all
+The drawings are designed here as curves, not rendered from the model: per frame an ellipse
+sized like the body's, a fuller head, fin edges bowed outwards and eye circles, all
 carried through a travelling-wave bend of the fish's midline (the tail swings most, the
 head hardly moves), then inked with a pen line of varying width that wobbles a little,
 hidden parts left out. The artist's rough strokes (each drawn line traced loosely, a few
@@ -421,9 +422,11 @@ def write_markers(lines_per_frame: dict[int, dict]) -> None:
     markers.GetRootLayer().Save()
 
 
-#: Each layer's model prim, texture and the scope of its marker pairs.
-LAYER_ASSETS = {"Body": "body.png", "FinTop": "fin_dorsal.png", "FinTail": "fin.png", "FinSide": "fin.png",
-                "EyeFar": "eye.png", "EyeNear": "eye.png"}
+#: The fin textures by the st axis their rays run along (Fin.base).
+FIN_TEXTURES = {1: "fin_dorsal.png", 0: "fin.png"}
+#: Each layer's texture (its model prim is /Fish/<layer>, its marker pairs /Markers/Pairs/<layer>).
+LAYER_ASSETS = {"Body": "body.png", "EyeFar": "eye.png", "EyeNear": "eye.png",
+                **{name: FIN_TEXTURES[fin.base] for name, fin in FINS.items()}}
 
 
 def _node(name: str, node_type: str, body: str, indent: str = "    ") -> str:
@@ -491,8 +494,8 @@ def main() -> None:
     for f in FRAMES:
         write_png8(HERE / "art" / f"{f:04d}.png", make_art(f, lines[f]))
     write_png8(HERE / "body.png", make_body_texture())
-    write_png8(HERE / "fin_dorsal.png", make_fin_texture(1))
-    write_png8(HERE / "fin.png", make_fin_texture(0))
+    for base, name in FIN_TEXTURES.items():
+        write_png8(HERE / name, make_fin_texture(base))
     write_png8(HERE / "eye.png", make_eye_texture())
     write_png8(HERE / "plate.png", make_plate())
     write_model()
