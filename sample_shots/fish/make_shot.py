@@ -32,6 +32,7 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom
 from scipy.spatial import cKDTree
 
+from celtex.graph.registry import registry
 from celtex.nodes.imageio import write_png8
 from celtex.nodes.mesh import TriMesh, grid_patch, uv_sphere, write_usd_mesh
 
@@ -431,8 +432,9 @@ LAYER_ASSETS = {"Body": "body.png", "EyeFar": "eye.png", "EyeNear": "eye.png",
 
 def _node(name: str, node_type: str, body: str, indent: str = "    ") -> str:
     schema = "Celtex" + "".join(part.capitalize() for part in node_type.split("_"))
+    version = registry().get(node_type).version  # the version this celtex's node computes
     lines = [f'def {schema} "{name}"', "{", f'    uniform token node:type = "{node_type}"',
-             "    uniform int node:typeVersion = 1", *("    " + line for line in body.strip().splitlines()), "}"]
+             f"    uniform int node:typeVersion = {version}", *("    " + line for line in body.strip().splitlines()), "}"]
     return "\n".join(indent + line for line in lines)
 
 
