@@ -1,8 +1,5 @@
 """The fish sample shot end to end (paper §7, Figure 15): six layers sharing one drawing."""
 
-import importlib.util
-import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,15 +10,11 @@ from scipy.spatial import cKDTree
 from celtex.graph.cli import main
 from celtex.nodes.colour import to_scene_linear
 from celtex.nodes.imageio import read_image
+from sample_shots import SAMPLE_SHOTS, copy_sample_shot, load_design
 from test_ball_shot import alpha_edge
 
-ROOT = Path(__file__).resolve().parent.parent
-FISH = ROOT / "sample_shots" / "fish"
-# The shot's own design (the drawn body outline per frame), under its own name: the ball's
-# test imports the ball's generator as ``make_shot``.
-_spec = importlib.util.spec_from_file_location("fish_make_shot", FISH / "make_shot.py")
-make_shot = sys.modules["fish_make_shot"] = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(make_shot)
+FISH = SAMPLE_SHOTS / "fish"
+make_shot = load_design("fish")  # the shot's own design: the drawn body outline per frame
 
 SRGB = "sRGB Encoded Rec.709 (sRGB)"
 
@@ -29,10 +22,9 @@ SRGB = "sRGB Encoded Rec.709 (sRGB)"
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory) -> Path:
     """A copy of the fish shot with its first and last frames rendered from a clean cache."""
-    shot_dir = tmp_path_factory.mktemp("fish") / "fish"
-    shutil.copytree(FISH, shot_dir, ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
-    assert main(["render", str(shot_dir / "shot.usda"), "--frames", "1,12", "--workers", "2", "--quiet"]) == 0
-    return shot_dir
+    shot = copy_sample_shot("fish", tmp_path_factory.mktemp("fish"))
+    assert main(["render", str(shot), "--frames", "1,12", "--workers", "2", "--quiet"]) == 0
+    return shot.parent
 
 
 def test_first_and_last_frames_render_and_the_body_sits_on_the_drawn_outline(rendered):
