@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 
 import dask
-import OpenImageIO as oiio
 import pytest
 from distributed import Client, LocalCluster
 from sample_shots import copy_sample_shot
@@ -41,24 +40,13 @@ def cluster():
         yield cluster.scheduler_address, client
 
 
-def content(path: Path) -> bytes | tuple:
-    """A file's bytes; for an EXR its pixels and header less ``DateTime``, the time OpenImageIO
-    stamps on every file it writes (so no two runs of any executor give the same EXR bytes),
-    and ``oiio:SourcePath``, which reading adds."""
-    if path.suffix != ".exr":
-        return path.read_bytes()
-    buf = oiio.ImageBuf(str(path))
-    header = sorted((a.name, str(a.value)) for a in buf.spec().extra_attribs if a.name not in ("DateTime", "oiio:SourcePath"))
-    return buf.get_pixels(oiio.FLOAT).tobytes(), tuple(buf.spec().channelnames), tuple(header)
-
-
-def files(shot: Path) -> dict[str, bytes | tuple]:
+def files(shot: Path) -> dict[str, bytes]:
     """Every cache entry's files (not the manifests, which say who wrote them) and every output."""
     folder = shot.parent
     paths = [p for p in (folder / ".celtex/cache").rglob("*") if p.is_file() and p.parent.name != "cache"
              and not p.name.endswith(MANIFEST) and not p.name.startswith(TMP_PREFIX)]
     paths += [p for p in (folder / "render").rglob("*") if p.is_file()]
-    return {str(p.relative_to(folder)): content(p) for p in paths}
+    return {str(p.relative_to(folder)): p.read_bytes() for p in paths}
 
 
 def keys(shot: Path) -> set[str]:
