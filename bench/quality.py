@@ -150,7 +150,7 @@ def figure(path: Path, case: TruthCase, truth: dict, results: dict) -> None:
     import matplotlib.pyplot as plt
 
     outline = (truth["id"] > 0).astype(float)
-    fig, axes = plt.subplots(2, 1 + len(results), figsize=(3.2 * (1 + len(results)), 5.0),
+    fig, axes = plt.subplots(2, 1 + len(results), figsize=(2.45 * (1 + len(results)), 4.6),
                              layout="constrained")
     axes[0, 0].imshow(st_picture(truth))
     axes[0, 0].set_title("truth (deformed model)")
@@ -167,8 +167,8 @@ def figure(path: Path, case: TruthCase, truth: dict, results: dict) -> None:
                                fontsize=8)
     for ax in axes.ravel():
         ax.set_axis_off()
-    fig.colorbar(shown, ax=axes[1, :], fraction=0.02, label="|Δst| (magenta: wrong side of a fold)")
-    fig.suptitle(f"{case.name}: {case.about}")
+    fig.colorbar(shown, ax=axes[1, -1], shrink=0.8, label="|Δst|")
+    fig.suptitle(f"{case.name}: {case.about}\nbottom: |Δst|, magenta where the texture is from the wrong side of a fold")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
