@@ -21,7 +21,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from celtex.nodes.camera import Camera, look_at_camera  # noqa: E402
 from celtex.nodes.curves import MarkerCurve  # noqa: E402
 from celtex.nodes.mesh import TriMesh, bent_sheet  # noqa: E402
-from celtex.nodes.warp import _length as marker_length  # noqa: E402  (image-space length)
 from warp_fixtures import bend  # noqa: E402
 
 EYE, TARGET, FOV = (0.9, 1.3, 4.4), (0.0, 0.35, 0.0), 40.0
@@ -43,7 +42,7 @@ def camera(size: int) -> Camera:
 
 def drawn_curve(marker: MarkerCurve, cam: Camera) -> np.ndarray:
     """The drawing's version of a model marker: its dense samples under the image bend (n, 2)."""
-    n = max(64, int(marker_length(marker)))
+    n = max(64, int(marker.length()))
     t = np.linspace(0.0, 1.0, n, endpoint=not marker.closed)
     return bend(marker.evaluate(t), cam)
 

@@ -17,29 +17,19 @@ Frames per second is the shot's frame count over the cold time. Prints one JSON 
 from __future__ import annotations
 
 import argparse
-import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 from pxr import Gf, Usd, UsdGeom
-
 from timing import emit, spread, timed
+
+from celtex.graph.new_shot import copy_shot
 
 ROOT = Path(__file__).resolve().parent.parent
 BALL = ROOT / "sample_shots" / "ball"
 CELTEX = Path(sys.executable).with_name("celtex")
-
-
-def copy_shot(into: Path) -> Path:
-    """A copy of the ball shot under ``into``, its sublayer pointing at this checkout's graph."""
-    shot_dir = into / "ball"
-    shutil.copytree(BALL, shot_dir, ignore=shutil.ignore_patterns(".celtex", "render", "__pycache__"))
-    shot = shot_dir / "shot.usda"
-    shot.write_text(shot.read_text().replace("@../../nodes/standard_graph.usda@",
-                                             f"@{ROOT / 'nodes' / 'standard_graph.usda'}@"))
-    return shot
 
 
 def edit_one_stroke(shot: Path, frame: int = 2) -> None:
@@ -74,7 +64,7 @@ def main() -> None:
     times = {"cold": [], "warm": [], "edit": []}
     for _ in range(args.repeats):
         with tempfile.TemporaryDirectory(prefix="celtex-bench-") as tmp:
-            shot = copy_shot(Path(tmp))
+            shot = copy_shot(BALL / "shot.usda", Path(tmp) / "ball")
             frames = frame_count(shot)
             times["cold"].append(render(shot, extra))
             times["warm"].append(render(shot, extra))

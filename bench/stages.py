@@ -56,7 +56,7 @@ def one_frame(mesh, camera, texture, plate) -> tuple[dict[str, float], dict[str,
 
     # the drawing (not timed): the bent markers, inked, and rough strokes over those an
     # artist would trace (a few pixels of marker are not worth a stroke)
-    markers = [m for m in markers if scenes.marker_length(m) >= MIN_TRACED_PX]
+    markers = [m for m in markers if m.length() >= MIN_TRACED_PX]
     shape = (camera.height, camera.width)
     drawn = [scenes.drawn_curve(m, camera) for m in markers]
     coverage = scenes.ink_coverage(drawn, shape)

@@ -157,6 +157,11 @@ class MarkerCurve:
         """``n`` image-space points uniformly in t ([0, 1] open, [0, 1) closed)."""
         return self.evaluate(bspline.uniform_parameters(n, closed=self.closed))
 
+    def length(self, n: int = 256) -> float:
+        """Image-space arc length (pixels), from ``n`` uniform samples (closing segment included)."""
+        xy = self.evaluate(np.linspace(0.0, 1.0, n))
+        return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
+
 
 def _float32(arr: np.ndarray) -> np.ndarray:
     return arr.astype(np.float32).astype(np.float64)

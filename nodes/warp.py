@@ -769,17 +769,12 @@ def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: fl
     """The model marker a selector names: ``<label>[:<index>]``, index 0 being the longest
     marker of that label on the frame (``silhouette:0``, ``border:u0``, ``border:u0:1``)."""
     label, _, index = selector.rpartition(":") if selector.rsplit(":", 1)[-1].isdigit() else (selector, "", "0")
-    candidates = sorted((m for m in markers if m.label == label), key=lambda m: -_length(m))
+    candidates = sorted((m for m in markers if m.label == label), key=lambda m: -m.length())
     if int(index) >= len(candidates):
         found = ", ".join(sorted({m.label for m in markers})) or "none"
         raise BadInput(f"no model marker {selector!r} on frame {frame:g} ({len(candidates)} with label {label!r}; "
                        f"labels found: {found})")
     return candidates[int(index)]
-
-
-def _length(marker: MarkerCurve) -> float:
-    xy = marker.evaluate(np.linspace(0.0, 1.0, 256))
-    return float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum())
 
 
 def read_curve_points(stage, path: str, pairs_path: str, frame: float, what: str) -> tuple[np.ndarray, bool]:
