@@ -289,7 +289,7 @@ def read_strokes(stage, strokes_path: str, frame: float) -> dict[str, tuple[np.n
             continue
         xy = np.asarray(points, dtype=np.float64)[:, :2]
         if not np.all(np.isfinite(xy)):
-            raise BadInput(f"stroke {prim.GetPath()} has NaN or infinite points at frame {frame:g}")
+            raise BadInput(f"stroke {prim.GetPath()} has NaN or infinite points")
         strokes[prim.GetName()] = (xy, curves.GetWrapAttr().Get() == "periodic")
     return strokes
 
@@ -322,8 +322,8 @@ class TraceNode(NodeType):
         for name, (xy, closed) in read_strokes(ctx.stage(), ctx.params["strokes"], ctx.frame).items():
             distinct = len(np.unique(xy, axis=0))
             if distinct < 2:  # checked before closing: a closed one-point stroke is no curve either
-                raise BadInput(f"stroke {ctx.params['strokes']}/{name} has {distinct} distinct point(s) "
-                               f"at frame {ctx.frame:g}; a stroke needs two")
+                raise BadInput(f"stroke {ctx.params['strokes']}/{name} has {distinct} distinct point(s); "
+                               "a stroke needs two")
             stroke = np.concatenate([xy, xy[:1]]) if closed else xy
             result = trace_stroke(coverage, stroke, band_radius=ctx.params["band_radius"],
                                   snap_radius=ctx.params["snap_radius"], cost=cost)

@@ -933,7 +933,7 @@ class WarpNode(NodeType):
                               model_markers=model_markers, drawing_markers=drawing_markers, mesh=mesh, camera=camera,
                               samples=p["samples"], periodic=periodic)
         if not pairs:
-            raise BadInput(f"no marker pairs under {p['pairs']} on frame {ctx.frame:g}")
+            raise BadInput(f"no marker pairs under {p['pairs']}")
         try:
             warped = warp_mesh_points(mesh.points, camera, pairs, triangles=mesh.triangles, distance=p["distance"],
                                       epsilon=p["epsilon"], f=p["f"], ordinate_adjustment=p["ordinate_adjustment"],
