@@ -101,16 +101,19 @@ def _run_in_worker(task: Task) -> Outcome:
 
 
 def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, workers: int) -> dict[str, Outcome]:
-    """Run tasks in ``workers`` spawned processes, each as soon as its dependencies are done."""
+    """Run tasks in ``workers`` spawned processes, each as soon as its dependencies are done
+    (no processes are started when every task is in the cache already)."""
+    if all(cache.lookup(t.node_type, t.key) is not None for t in tasks):
+        return run_serial(shot, tasks, cache, progress)
     outcomes: dict[str, Outcome] = {}
     pending = {t.key: t for t in tasks}
     context = multiprocessing.get_context("spawn")  # no fork: USD and GL state stay per process
     with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
                              initargs=(str(shot.path), str(cache.root))) as pool:
-        running = {}
+        running, running_keys = {}, set()
         while pending or running:
             for key, task in list(pending.items()):
-                if any(d in pending or any(t.key == d for t in running.values()) for d in task.deps):
+                if any(d in pending or d in running_keys for d in task.deps):
                     continue
                 del pending[key]
                 if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
@@ -121,11 +124,13 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
                     progress.update(outcomes[key])
                 else:
                     running[pool.submit(_run_in_worker, task)] = task
+                    running_keys.add(key)
             if not running:
                 continue
             done, _ = wait(running, return_when=FIRST_COMPLETED)
             for future in done:
                 task = running.pop(future)
+                running_keys.discard(task.key)
                 outcomes[task.key] = future.result()
                 progress.update(outcomes[task.key])
     return outcomes
