@@ -51,12 +51,16 @@ def draw_polyline(image: np.ndarray, points: np.ndarray, colour, *, width: float
     image[...] = image * (1 - coverage[..., None]) + np.asarray(colour) * coverage[..., None]
 
 
-def uv_panel(passes: dict[str, np.ndarray]) -> np.ndarray:
-    """The uv-image shown as colours (R, G) = (u, v), blue = id, on grey (paper Figure 3b)."""
-    covered = passes["id"] > 0
-    panel = np.full(passes["u"].shape + (3,), 0.25)
-    rgb = np.stack([passes["u"] % 1.0, passes["v"] % 1.0, np.minimum(passes["id"] / 4.0, 1.0)], axis=-1)
-    panel[covered] = rgb[covered]
+def uv_panel(uv_images: Sequence[dict[str, np.ndarray]]) -> np.ndarray:
+    """The uv-images shown as colours (R, G) = (u, v), blue = id, on grey (paper Figure 3b);
+    where several layers' uv-images overlap, the nearest (smallest Z) shows."""
+    panel = np.full(uv_images[0]["u"].shape + (3,), 0.25)
+    nearest = np.full(uv_images[0]["u"].shape, np.inf)
+    for passes in uv_images:
+        shown = (passes["id"] > 0) & (passes["Z"] < nearest)
+        rgb = np.stack([passes["u"] % 1.0, passes["v"] % 1.0, np.minimum(passes["id"] / 4.0, 1.0)], axis=-1)
+        panel[shown] = rgb[shown]
+        nearest[shown] = passes["Z"][shown]
     return panel
 
 
@@ -80,12 +84,12 @@ class ContactRowNode(NodeType):
     """One frame's row of a contact sheet, for review."""
 
     name = "contact_row"
-    version = 1
+    version = 2  # 2: several layers' uv-images and model markers
     doc = "Drawing | model with model (red) and drawing (blue) markers | warped textured model | final frame."
     inputs = (
         Input("ink", "exr", "the drawing's ink matte"),
-        Input("uv", "exr", "the uv-image of the model"),
-        Input("model_markers", "usd", "the model markers the warp used"),
+        Input("uv", "exr", "the uv-image of each layer's model", multiple=True),
+        Input("model_markers", "usd", "the model markers each layer's warp used", multiple=True),
         Input("drawing_markers", "usd", "the drawing markers"),
         Input("layers", "exr", "the rendered layers", multiple=True),
         Input("frame", "exr", "the composited frame"),
@@ -101,10 +105,9 @@ class ContactRowNode(NodeType):
         except ImageReadError as exc:
             raise BadInput(exc.message, file=str(exc.path)) from None
         drawing = np.repeat(1.0 - ink[..., 3:4], 3, axis=2)  # the ink, black on white
-        passes, _ = read_passes(ctx.inputs["uv"][0], ("u", "v", "id"))
-        model = uv_panel(passes)
-        for path, colour in ((ctx.inputs["model_markers"][0], MODEL_MARKER_COLOUR),
-                             (ctx.inputs["drawing_markers"][0], DRAWING_MARKER_COLOUR)):
+        model = uv_panel([read_passes(path, ("u", "v", "id", "Z"))[0] for path in ctx.inputs["uv"]])
+        curves = [(path, MODEL_MARKER_COLOUR) for path in ctx.inputs["model_markers"]]
+        for path, colour in curves + [(ctx.inputs["drawing_markers"][0], DRAWING_MARKER_COLOUR)]:
             for marker in read_markers(open_layer_stage(path), MARKERS_ROOT):
                 xy = marker.evaluate(np.linspace(0.0, 1.0, 32 * marker.n_control, endpoint=not marker.closed))
                 draw_polyline(model, xy, colour, closed=marker.closed)

@@ -460,7 +460,8 @@ def write_graph() -> None:
                   f"asset inputs:texture = @./{LAYER_ASSETS[layer]}@\ntoken outputs:beauty"),
         ]
         chains.append(f'    def Scope "{layer}"\n    {{\n' + "\n\n".join(_node_indent(n) for n in nodes) + "\n    }")
-    renders = ", ".join(f"</Graph/{layer}/Render.outputs:beauty>" for layer in LAYERS)
+    renders, uvs, markers = (", ".join(f"</Graph/{layer}/{node}.outputs:{output}>" for layer in LAYERS)
+                             for node, output in (("Render", "beauty"), ("UvRender", "uv"), ("Ghostbust", "markers")))
     shared = [
         _node("Scan", "scan", "asset inputs:art = @./art/####.png@\ntoken outputs:ink"),
         _node("Trace", "trace", "token inputs:ink.connect = </Graph/Scan.outputs:ink>\n"
@@ -471,8 +472,8 @@ def write_graph() -> None:
               "token inputs:ink.connect = </Graph/Scan.outputs:ink>\nasset inputs:plate = @./plate.png@\n"
               "token outputs:frame\ntoken outputs:preview"),
         _node("ContactRow", "contact_row", "token inputs:ink.connect = </Graph/Scan.outputs:ink>\n"
-              "token inputs:uv.connect = </Graph/Body/UvRender.outputs:uv>\n"
-              "token inputs:model_markers.connect = </Graph/Body/Ghostbust.outputs:markers>\n"
+              f"token inputs:uv.connect = [{uvs}]\n"
+              f"token inputs:model_markers.connect = [{markers}]\n"
               "token inputs:drawing_markers.connect = </Graph/FitDrawing.outputs:markers>\n"
               f"token inputs:layers.connect = [{renders}]\n"
               "token inputs:frame.connect = </Graph/Composite.outputs:frame>\ntoken outputs:row"),
