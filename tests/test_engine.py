@@ -185,10 +185,13 @@ def test_sigkill_mid_write_leaves_nothing_a_later_run_would_read(tmp_path):
     shot = write_toy_shot(tmp_path / "s", frames=2, sleep=30.0)
     proc = _run_cli("render", str(shot), "--quiet")
     sum_dir = shot.parent / ".celtex/cache/toy_sum"
-    deadline = time.time() + 60
-    while not (sum_dir.exists() and any(p.name.startswith(TMP_PREFIX) for p in sum_dir.iterdir())):
-        assert time.time() < deadline and proc.poll() is None, proc.communicate()
+    for _ in range(1200):  # until it is half-way through writing toy_sum's output (a minute at most)
+        if sum_dir.exists() and any(p.name.startswith(TMP_PREFIX) for p in sum_dir.iterdir()):
+            break
+        assert proc.poll() is None, proc.communicate()
         time.sleep(0.05)
+    else:
+        pytest.fail("the render never started writing")
     time.sleep(0.2)  # it is now sleeping half-way through writing an output
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
