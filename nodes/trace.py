@@ -30,7 +30,8 @@ from celtex.graph.errors import BadInput
 from celtex.nodes.imageio import ImageReadError, read_image
 from celtex.nodes.node_io import new_layer_stage
 
-__all__ = ["TraceNode", "TraceResult", "read_strokes", "read_traces", "scissors_cost", "trace_stroke"]
+__all__ = ["TraceNode", "TraceResult", "define_stroke", "read_strokes", "read_traces", "scissors_cost",
+           "set_stroke_points", "trace_stroke"]
 
 # The four "forward" neighbours of an 8-connected grid, (drow, dcol); the other four are
 # the same edges seen from the far end (the graph is undirected).
@@ -265,6 +266,26 @@ def _snap(point: np.ndarray, cost: np.ndarray, ink: np.ndarray, radius: float) -
 
 TRACES_ROOT = "/Traces"
 UNSNAPPED_ATTR = "celtex:unsnappedSegments"
+
+
+def define_stroke(stage, path: str, *, closed: bool):
+    """Author an artist's stroke in a markers layer: a linear ``BasisCurves`` (the form
+    :func:`read_strokes` reads), closed when ``wrap = "periodic"``. Set its points per frame
+    with :func:`set_stroke_points`."""
+    from pxr import UsdGeom
+
+    stroke = UsdGeom.BasisCurves.Define(stage, path)
+    stroke.CreateTypeAttr("linear")
+    stroke.CreateWrapAttr("periodic" if closed else "nonperiodic")
+    return stroke
+
+
+def set_stroke_points(stroke, frame: float, xy) -> None:
+    """The stroke's image-space points (M, 2) on ``frame`` (a time sample; none: no stroke there)."""
+    from pxr import Gf
+
+    stroke.GetPointsAttr().Set([Gf.Vec3f(float(x), float(y), 0.0) for x, y in xy], frame)
+    stroke.GetCurveVertexCountsAttr().Set([len(xy)] if len(xy) else [], frame)
 
 
 def read_strokes(stage, strokes_path: str, frame: float) -> dict[str, tuple[np.ndarray, bool]]:

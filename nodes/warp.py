@@ -732,6 +732,21 @@ class ModelPolyline:
     closed: bool
 
 
+def define_pair(stage, path: str, *, drawing: str, model: str | None = None, weight: float = 1.0):
+    """Author a marker pair in a markers layer (the form :func:`read_pairs` reads): the model
+    marker's selector (``celtex:model``; pass None to time-sample it yourself), the drawing
+    stroke (``celtex:drawing``) and the pair's weight w_i of eq. (4). Returns the prim."""
+    from pxr import Sdf
+
+    pair = stage.DefinePrim(path)
+    selector = pair.CreateAttribute("celtex:model", Sdf.ValueTypeNames.String)
+    if model is not None:
+        selector.Set(model)
+    pair.CreateRelationship("celtex:drawing").SetTargets([drawing])
+    pair.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(float(weight))
+    return pair
+
+
 def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
     """The marker pairs at a frame: children of ``pairs_path`` with ``celtex:model`` (a model
     marker selector), ``celtex:drawing`` (a relationship to a stroke) and ``celtex:weight``

@@ -17,11 +17,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Usd, UsdGeom
 from scipy.spatial import cKDTree
 
 from celtex.nodes.imageio import write_png8
 from celtex.nodes.mesh import uv_sphere, write_usd_mesh
+from celtex.nodes.trace import define_stroke, set_stroke_points
+from celtex.nodes.warp import define_pair
 
 HERE = Path(__file__).resolve().parent
 WIDTH, HEIGHT = 480, 320
@@ -160,17 +162,10 @@ def write_layers() -> None:
     markers = Usd.Stage.CreateNew(str(HERE / "markers.usda"))
     markers.SetInterpolationType(Usd.InterpolationTypeHeld)
     UsdGeom.Scope.Define(markers, "/Markers")
-    stroke = UsdGeom.BasisCurves.Define(markers, "/Markers/Strokes/outline")
-    stroke.CreateTypeAttr("linear")
-    stroke.CreateWrapAttr("periodic")
+    stroke = define_stroke(markers, "/Markers/Strokes/outline", closed=True)
     for f in FRAMES:
-        pts = rough_stroke(f)
-        stroke.GetPointsAttr().Set([Gf.Vec3f(float(x), float(y), 0.0) for x, y in pts], f)
-        stroke.GetCurveVertexCountsAttr().Set([len(pts)], f)
-    pair = markers.DefinePrim("/Markers/Pairs/outline")
-    pair.CreateAttribute("celtex:model", Sdf.ValueTypeNames.String).Set("silhouette:0")
-    pair.CreateRelationship("celtex:drawing").SetTargets(["/Markers/Strokes/outline"])
-    pair.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(1.0)
+        set_stroke_points(stroke, f, rough_stroke(f))
+    define_pair(markers, "/Markers/Pairs/outline", model="silhouette:0", drawing="/Markers/Strokes/outline")
     markers.GetRootLayer().Save()
 
 

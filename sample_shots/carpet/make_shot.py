@@ -441,6 +441,8 @@ def write_layers() -> None:
     from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
     from celtex.nodes.mesh import write_usd_mesh
+    from celtex.nodes.trace import define_stroke, set_stroke_points
+    from celtex.nodes.warp import define_pair
 
     model = Usd.Stage.CreateNew(str(HERE / "model.usda"))
     UsdGeom.Xform.Define(model, "/Model")
@@ -470,11 +472,9 @@ def write_layers() -> None:
     UsdGeom.Scope.Define(markers, "/Markers")
     choices = {f: model_choices(f) for f in FRAMES}
     for k, (name, _, feature_label) in enumerate(PAIRS):
-        stroke = UsdGeom.BasisCurves.Define(markers, f"/Markers/Strokes/{name}")
-        stroke.CreateTypeAttr("linear")
-        stroke.CreateWrapAttr("nonperiodic")
-        pair = markers.DefinePrim(f"/Markers/Pairs/{name}")
-        selector = pair.CreateAttribute("celtex:model", Sdf.ValueTypeNames.String)
+        stroke = define_stroke(markers, f"/Markers/Strokes/{name}", closed=False)
+        pair = define_pair(markers, f"/Markers/Pairs/{name}", drawing=f"/Markers/Strokes/{name}")
+        selector = pair.GetAttribute("celtex:model")  # time-sampled: which piece is the feature
         active = pair.CreateAttribute("celtex:active", Sdf.ValueTypeNames.Bool)
         for f in FRAMES:
             choice = choices[f][name]
@@ -482,16 +482,11 @@ def write_layers() -> None:
                 choice = None  # the drawing shows too little of it to trace
             active.Set(choice is not None, f)
             if choice is None:  # held from the frame before: no stroke, the pair is off
-                stroke.GetPointsAttr().Set([], f)
-                stroke.GetCurveVertexCountsAttr().Set([], f)
+                set_stroke_points(stroke, f, [])
                 continue
             chosen, param_range = choice
-            pts = rough_stroke(f, stroke_path(f, feature_label, param_range), seed=k)
-            stroke.GetPointsAttr().Set([Gf.Vec3f(float(x), float(y), 0.0) for x, y in pts], f)
-            stroke.GetCurveVertexCountsAttr().Set([len(pts)], f)
+            set_stroke_points(stroke, f, rough_stroke(f, stroke_path(f, feature_label, param_range), seed=k))
             selector.Set(chosen, f)
-        pair.CreateRelationship("celtex:drawing").SetTargets([f"/Markers/Strokes/{name}"])
-        pair.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(1.0)
     markers.GetRootLayer().Save()
 
 

@@ -29,12 +29,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Usd, UsdGeom
 from scipy.spatial import cKDTree
 
 from celtex.graph.registry import registry
 from celtex.nodes.imageio import write_png8
 from celtex.nodes.mesh import TriMesh, grid_patch, uv_sphere, write_usd_mesh
+from celtex.nodes.trace import define_stroke, set_stroke_points
+from celtex.nodes.warp import define_pair
 
 HERE = Path(__file__).resolve().parent
 WIDTH, HEIGHT = 480, 320
@@ -401,14 +403,10 @@ def write_markers(lines_per_frame: dict[int, dict]) -> None:
     UsdGeom.Scope.Define(markers, "/Markers")
     for k, name in enumerate(lines_per_frame[FRAMES[0]]):
         closed = lines_per_frame[FRAMES[0]][name][1]
-        stroke = UsdGeom.BasisCurves.Define(markers, f"/Markers/Strokes/{name}")
-        stroke.CreateTypeAttr("linear")
-        stroke.CreateWrapAttr("periodic" if closed else "nonperiodic")
+        stroke = define_stroke(markers, f"/Markers/Strokes/{name}", closed=closed)
         for f in FRAMES:
             points = lines_per_frame[f][name][0]
-            rough = rough_stroke(points, closed, 1000 * f + k, n=24 if name == "body" else 12)
-            stroke.GetPointsAttr().Set([Gf.Vec3f(float(x), float(y), 0.0) for x, y in rough], f)
-            stroke.GetCurveVertexCountsAttr().Set([len(rough)], f)
+            set_stroke_points(stroke, f, rough_stroke(points, closed, 1000 * f + k, n=24 if name == "body" else 12))
     pairs = {"Body": [("outline", "silhouette:0", "body")],
              "EyeNear": [("outline", "silhouette:0", "eye_near")],
              "EyeFar": [("outline", "silhouette:0", "eye_far")]}
@@ -416,10 +414,8 @@ def write_markers(lines_per_frame: dict[int, dict]) -> None:
         pairs[name] = [(border.split(":")[1], border, stroke_name(name, border)) for border in fin.drawn]
     for layer in LAYERS:
         for pair_name, model_marker, stroke in pairs[layer]:
-            pair = markers.DefinePrim(f"/Markers/Pairs/{layer}/{pair_name}")
-            pair.CreateAttribute("celtex:model", Sdf.ValueTypeNames.String).Set(model_marker)
-            pair.CreateRelationship("celtex:drawing").SetTargets([f"/Markers/Strokes/{stroke}"])
-            pair.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(1.0)
+            define_pair(markers, f"/Markers/Pairs/{layer}/{pair_name}", model=model_marker,
+                        drawing=f"/Markers/Strokes/{stroke}")
     markers.GetRootLayer().Save()
 
 
