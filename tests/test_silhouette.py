@@ -197,3 +197,20 @@ def test_seam_spurs_are_dropped_so_the_outline_closes():
     parts = [Chain("silhouette", False, p, np.zeros((len(p), 2)), np.zeros((len(p), 3)), 1) for p in (first, spur, second)]
     (joined,) = stitch_chains(parts)
     assert joined.closed and len(joined.xy) == 8
+
+
+@pytest.mark.parametrize("tilt_deg", [0, 20, 45, 70, 90, 110, 135, 160])
+def test_a_small_sphere_has_one_closed_silhouette_wherever_its_pole_is(tilt_deg):
+    # an eye of a few pixels (the fish's): poles and the uv seam cross its outline at every tilt
+    from dataclasses import replace
+
+    from celtex.nodes.mesh import border_labels, uv_sphere
+    from celtex.nodes.uv_render import render_uv_image
+
+    a = np.radians(tilt_deg)
+    tilt = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    sphere = uv_sphere(0.25, 24, 12)
+    sphere = replace(sphere, points=sphere.points @ tilt.T)
+    camera = look_at_camera((0, 0, 10), (0, 0, 0), vertical_fov_deg=30, width=160, height=120)
+    chains = find_chains(render_uv_image(sphere, camera), periodic=(True, False), borders=border_labels(sphere))
+    assert [(c.label, c.closed) for c in chains] == [("silhouette", True)]
