@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .cache import Cache
 from .declare import describe
-from .errors import NodeFailure
+from .errors import MissingExtra, NodeFailure
 from .frames import FrameSpecError, parse_frames
 from .registry import registry
 from .shot import ShotError, load_shot
@@ -272,7 +272,7 @@ def main(argv: list[str] | None = None) -> int:
     except ShotError as exc:
         print(f"celtex: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except FrameSpecError as exc:
+    except (FrameSpecError, MissingExtra) as exc:
         print(f"celtex: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except NodeFailure as exc:

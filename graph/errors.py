@@ -11,6 +11,13 @@ class BadInput(Exception):
         self.file = file
 
 
+class MissingExtra(Exception):
+    """A feature needs an optional dependency that is not installed (a usage error, exit 2)."""
+
+    def __init__(self, feature: str, extra: str, exc: ImportError) -> None:
+        super().__init__(f"{feature} needs {exc.name or 'a package'} (not installed): pip install 'celtex[{extra}]'")
+
+
 class NodeFailure(Exception):
     """A node failed at a frame (exit code 1). Carries everything the message needs."""
 

@@ -32,7 +32,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from .cache import Cache
-from .errors import NodeFailure
+from .errors import MissingExtra, NodeFailure
 from .evaluate import Outcome, Plan, Task
 from .shot import Shot, load_shot
 
@@ -132,8 +132,11 @@ def run_dask(shot: Shot, plan: Plan, cache: Cache, progress, *, scheduler: str =
     retries
         How many times a unit whose worker died, or that raised, is run again.
     """
-    import dask
-    from distributed import Client, KilledWorker, LocalCluster, as_completed
+    try:
+        import dask
+        from distributed import Client, KilledWorker, LocalCluster, as_completed
+    except ImportError as exc:
+        raise MissingExtra("--scheduler (Dask distributed)", "farm", exc) from None
 
     units = make_units(plan, batch)
     by_name = {u.name: u for u in units}

@@ -21,6 +21,7 @@ import os
 import shlex
 from pathlib import Path
 
+from .errors import MissingExtra
 from .shot import Shot
 
 SPECIFICATION = "jobtemplate-2023-09"
@@ -113,9 +114,12 @@ def opencue_spec(shot: Shot, frames: list[int], *, batch: int | None = None, sho
     celtex
         The celtex command on the render nodes.
     """
-    from outline import Outline, cuerun
-    from outline.backend import cue
-    from outline.modules.shell import Shell
+    try:
+        from outline import Outline, cuerun
+        from outline.backend import cue
+        from outline.modules.shell import Shell
+    except ImportError as exc:
+        raise MissingExtra("an OpenCue job spec", "farm", exc) from None
 
     frames = sorted(frames)
     if batch is not None and frames != list(range(frames[0], frames[-1] + 1)):

@@ -1,5 +1,6 @@
 """Node types come from the entry-point group, so a studio adds its own without forking."""
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -29,3 +30,18 @@ def test_a_third_party_package_adds_node_types_through_the_entry_point_group(tmp
     assert out.returncode == 0, out.stderr
     assert "studio.blur (v1) — USD type CeltexStudioBlur" in out.stdout
     assert "param  radius" in out.stdout and "from studio_nodes" in out.stdout
+
+
+def test_a_missing_optional_dependency_is_a_usage_error_naming_the_extra(tmp_path):
+    # a Python where `distributed` cannot be imported: --scheduler says what to install
+    from toy_shot import write_toy_shot
+
+    shot = write_toy_shot(tmp_path / "s", frames=1)
+    (tmp_path / "blocker").mkdir()
+    (tmp_path / "blocker" / "distributed.py").write_text("raise ImportError('blocked', name='distributed')\n")
+    env = dict(os.environ)
+    env["PYTHONPATH"] = f"{tmp_path / 'blocker'}:{env['PYTHONPATH']}"
+    out = subprocess.run([sys.executable, "-m", "celtex.graph.cli", "render", str(shot), "--scheduler", "dask",
+                          "--quiet"], capture_output=True, text=True, env=env)
+    assert out.returncode == 2, out.stderr
+    assert "pip install 'celtex[farm]'" in out.stderr
