@@ -176,6 +176,17 @@ def test_process_pool_gives_the_same_keys_and_files(tmp_path, capsys):
     assert files(serial) == files(pooled)
 
 
+def wait_until_writing(folder: Path, proc) -> None:
+    """Poll (a minute at most) until a temporary cache file appears in ``folder``: the render
+    is then half-way through writing an output. Fails if the process ends first."""
+    for _ in range(1200):
+        if folder.exists() and any(p.name.startswith(TMP_PREFIX) for p in folder.iterdir()):
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    pytest.fail(f"the render never started writing in {folder}")
+
+
 def _run_cli(*args, **kw):
     return subprocess.Popen([*CELTEX, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True, **kw)
@@ -185,13 +196,7 @@ def test_sigkill_mid_write_leaves_nothing_a_later_run_would_read(tmp_path):
     shot = write_toy_shot(tmp_path / "s", frames=2, sleep=30.0)
     proc = _run_cli("render", str(shot), "--quiet")
     sum_dir = shot.parent / ".celtex/cache/toy_sum"
-    for _ in range(1200):  # until it is half-way through writing toy_sum's output (a minute at most)
-        if sum_dir.exists() and any(p.name.startswith(TMP_PREFIX) for p in sum_dir.iterdir()):
-            break
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
-    else:
-        pytest.fail("the render never started writing")
+    wait_until_writing(sum_dir, proc)
     time.sleep(0.2)  # it is now sleeping half-way through writing an output
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()

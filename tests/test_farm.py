@@ -12,14 +12,13 @@ import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import dask
 import pytest
 from distributed import Client, LocalCluster
 from sample_shots import copy_sample_shot
-from test_engine import verify_cache
+from test_engine import verify_cache, wait_until_writing
 from toy_shot import write_toy_shot
 
 from celtex.graph.cache import MANIFEST, TMP_PREFIX, Cache
@@ -113,10 +112,7 @@ def test_killing_a_worker_mid_frame_loses_nothing_with_retries(tmp_path, cluster
     shot = write_toy_shot(tmp_path / "s", frames=4, sleep=1.5)
     proc = _start("render", str(shot), "--quiet", "--scheduler", address, "--retries", str(retries))
     sum_dir = shot.parent / ".celtex/cache/toy_sum"
-    deadline = time.time() + 60
-    while not (sum_dir.exists() and any(p.name.startswith(TMP_PREFIX) for p in sum_dir.iterdir())):
-        assert time.time() < deadline and proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
+    wait_until_writing(sum_dir, proc)
     busy = [w for w, running in client.processing().items() if any(k.startswith("toy_sum-") for k in running)]
     pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
     os.kill(pid, signal.SIGKILL)  # half-way through writing a frame's sum
