@@ -97,6 +97,21 @@ def camera_from_usd(prim, time, width: int, height: int) -> Camera:
     return Camera(world_to_camera=view, projection=projection, width=int(width), height=int(height))
 
 
+def define_usd_camera(stage, path: str, *, focal_length_mm: float, horizontal_aperture_mm: float,
+                      width: int, height: int, translate=(0.0, 0.0, 10.0), clipping=(0.1, 100.0)):
+    """Author a ``UsdGeom.Camera`` looking down -Z from ``translate``, its film back of the
+    image's aspect (the inverse of :func:`camera_from_usd`, for building shots); returns it."""
+    from pxr import Gf, UsdGeom
+
+    camera = UsdGeom.Camera.Define(stage, path)
+    camera.CreateFocalLengthAttr(focal_length_mm)
+    camera.CreateHorizontalApertureAttr(horizontal_aperture_mm)
+    camera.CreateVerticalApertureAttr(horizontal_aperture_mm * height / width)
+    camera.CreateClippingRangeAttr(Gf.Vec2f(*clipping))
+    camera.AddTranslateOp().Set(Gf.Vec3d(*translate))
+    return camera
+
+
 def look_at_camera(
     eye, target, up=(0.0, 1.0, 0.0), *, vertical_fov_deg: float, width: int, height: int,
     near: float = 0.1, far: float = 1000.0,

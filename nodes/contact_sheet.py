@@ -15,9 +15,8 @@ import numpy as np
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.composite import over, preview
-from celtex.nodes.curves import read_markers
 from celtex.nodes.imageio import ImageReadError, read_image, write_png8
-from celtex.nodes.node_io import MARKERS_ROOT, open_layer_stage, read_passes
+from celtex.nodes.node_io import read_marker_layer, read_passes
 
 MODEL_MARKER_COLOUR = (0.9, 0.1, 0.1)
 DRAWING_MARKER_COLOUR = (0.1, 0.35, 1.0)
@@ -108,7 +107,7 @@ class ContactRowNode(NodeType):
         model = uv_panel([read_passes(path, ("u", "v", "id", "Z"))[0] for path in ctx.inputs["uv"]])
         curves = [(path, MODEL_MARKER_COLOUR) for path in ctx.inputs["model_markers"]]
         for path, colour in curves + [(ctx.inputs["drawing_markers"][0], DRAWING_MARKER_COLOUR)]:
-            for marker in read_markers(open_layer_stage(path), MARKERS_ROOT):
+            for marker in read_marker_layer(path)[0]:
                 xy = marker.evaluate(np.linspace(0.0, 1.0, 32 * marker.n_control, endpoint=not marker.closed))
                 draw_polyline(model, xy, colour, closed=marker.closed)
                 if colour == DRAWING_MARKER_COLOUR:

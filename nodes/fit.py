@@ -39,9 +39,9 @@ from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes import bspline
-from celtex.nodes.curves import DRAWING, Chain, MarkerCurve, read_chains, write_markers
+from celtex.nodes.curves import DRAWING, Chain, MarkerCurve, read_chains
 from celtex.nodes.node_io import (
-    CHAINS_ROOT, MARKERS_ROOT, new_layer_stage, open_layer_stage, read_periodic, write_periodic,
+    CHAINS_ROOT, open_layer_stage, read_periodic, write_marker_layer,
 )
 from celtex.nodes.trace import TRACES_ROOT, read_traces
 
@@ -409,8 +409,5 @@ class FitNode(NodeType):
                     ctx.log(f"dropped a {chain.label} chain of {len(chain.xy)} points (min_points {min_points})")
                     continue
                 markers.append(fit_chain(chain, max_error=max_error, periodic=periodic))
-        out = new_layer_stage(ctx.output("markers"))
-        write_markers(out, MARKERS_ROOT, markers)
-        write_periodic(out.GetPrimAtPath(MARKERS_ROOT), periodic)
-        out.GetRootLayer().Save()
+        write_marker_layer(ctx.output("markers"), markers, periodic)
 

@@ -24,9 +24,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from celtex.graph.declare import Input, NodeType, Output, Param
-from celtex.nodes.curves import MarkerCurve, read_markers, write_markers
+from celtex.nodes.curves import MarkerCurve
 from celtex.nodes.fit import fit_points
-from celtex.nodes.node_io import MARKERS_ROOT, new_layer_stage, open_layer_stage, read_periodic, write_periodic
+from celtex.nodes.node_io import read_marker_layer, write_marker_layer
 
 DEFAULT_ST_TOLERANCE = 0.05
 DEFAULT_TRIM = 3.0
@@ -257,12 +257,7 @@ class GhostbustNode(NodeType):
 
     def compute(self, ctx) -> None:
         (path,) = ctx.inputs["markers"]
-        source = open_layer_stage(path)
-        periodic = read_periodic(source.GetPrimAtPath(MARKERS_ROOT))
-        markers = ghostbust(read_markers(source, MARKERS_ROOT), periodic=periodic,
-                            st_tolerance=ctx.params["st_tolerance"], trim=ctx.params["trim"])
-        out = new_layer_stage(ctx.output("markers"))
-        write_markers(out, MARKERS_ROOT, markers)
-        write_periodic(out.GetPrimAtPath(MARKERS_ROOT), periodic)
-        out.GetRootLayer().Save()
+        markers, periodic = read_marker_layer(path)
+        markers = ghostbust(markers, periodic=periodic, st_tolerance=ctx.params["st_tolerance"], trim=ctx.params["trim"])
+        write_marker_layer(ctx.output("markers"), markers, periodic)
 

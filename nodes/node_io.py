@@ -103,3 +103,25 @@ def write_periodic(prim, periodic: tuple[bool, bool]) -> None:
 def read_periodic(prim) -> tuple[bool, bool]:
     return tuple(bool(prim.GetAttribute(n).Get()) if prim and prim.HasAttribute(n) else False
                  for n in (PERIODIC_U, PERIODIC_V))
+
+
+def read_marker_layer(path: Path):
+    """A markers layer (fit's, ghostbust's output): its marker curves and the model's
+    periodic directions. Errors name the file."""
+    from celtex.nodes.curves import read_markers
+
+    stage = open_layer_stage(path)
+    try:
+        return read_markers(stage, MARKERS_ROOT), read_periodic(stage.GetPrimAtPath(MARKERS_ROOT))
+    except ValueError as exc:
+        raise BadInput(f"not a celtex markers layer: {exc}", file=str(path)) from None
+
+
+def write_marker_layer(path: Path, markers, periodic: tuple[bool, bool]) -> None:
+    """Write marker curves and the model's periodic directions as a markers layer at ``path``."""
+    from celtex.nodes.curves import write_markers
+
+    stage = new_layer_stage(path)
+    write_markers(stage, MARKERS_ROOT, markers)
+    write_periodic(stage.GetPrimAtPath(MARKERS_ROOT), periodic)
+    stage.GetRootLayer().Save()

@@ -40,9 +40,9 @@ from celtex.graph.errors import BadInput
 
 from . import surface_distance
 from .camera import Camera
-from .curves import MarkerCurve, read_markers
+from .curves import MarkerCurve
 from .mesh import TriMesh
-from .node_io import MARKERS_ROOT, new_layer_stage, open_layer_stage, read_periodic, shot_camera, shot_mesh
+from .node_io import new_layer_stage, read_marker_layer, shot_camera, shot_mesh
 from .surface_distance import SurfaceDistances
 from .surface_lift import lift_st
 
@@ -940,10 +940,8 @@ class WarpNode(NodeType):
         p = ctx.params
         mesh = shot_mesh(ctx, p["model"])
         camera = shot_camera(ctx, p["camera"])
-        model_stage = open_layer_stage(ctx.inputs["model_markers"][0])
-        periodic = read_periodic(model_stage.GetPrimAtPath(MARKERS_ROOT))
-        model_markers = read_markers(model_stage, MARKERS_ROOT)
-        drawing_markers = {m.label: m for m in read_markers(open_layer_stage(ctx.inputs["drawing_markers"][0]), MARKERS_ROOT)}
+        model_markers, periodic = read_marker_layer(ctx.inputs["model_markers"][0])
+        drawing_markers = {m.label: m for m in read_marker_layer(ctx.inputs["drawing_markers"][0])[0]}
         pairs = frame_markers(ctx.stage(), read_pairs(ctx.stage(), p["pairs"], ctx.frame), p["pairs"], ctx.frame,
                               model_markers=model_markers, drawing_markers=drawing_markers, mesh=mesh, camera=camera,
                               samples=p["samples"], periodic=periodic)

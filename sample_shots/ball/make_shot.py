@@ -20,6 +20,7 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom
 from scipy.spatial import cKDTree
 
+from celtex.nodes.camera import define_usd_camera
 from celtex.nodes.imageio import write_png8
 from celtex.nodes.mesh import uv_sphere, write_usd_mesh
 from celtex.nodes.trace import define_stroke, set_stroke_points
@@ -151,12 +152,8 @@ def write_layers() -> None:
     model.GetRootLayer().Save()
 
     camera = Usd.Stage.CreateNew(str(HERE / "camera.usda"))
-    cam = UsdGeom.Camera.Define(camera, "/Camera")
-    cam.CreateFocalLengthAttr(FOCAL_MM)
-    cam.CreateHorizontalApertureAttr(APERTURE_MM)
-    cam.CreateVerticalApertureAttr(APERTURE_MM * HEIGHT / WIDTH)
-    cam.CreateClippingRangeAttr(Gf.Vec2f(0.1, 100.0))
-    cam.AddTranslateOp().Set(Gf.Vec3d(0, 0, CAMERA_Z))
+    define_usd_camera(camera, "/Camera", focal_length_mm=FOCAL_MM, horizontal_aperture_mm=APERTURE_MM,
+                      width=WIDTH, height=HEIGHT, translate=(0, 0, CAMERA_Z))
     camera.GetRootLayer().Save()
 
     markers = Usd.Stage.CreateNew(str(HERE / "markers.usda"))
