@@ -2,8 +2,8 @@
 
     .venv/bin/python bench/shot.py --workers 2 [--scheduler dask] [--repeats 3]
 
-Each repeat copies sample_shots/ball to a fresh temporary folder (pointing its sublayer at
-this checkout's standard graph, as tests/test_ball_shot.py does) and times, as wall-clock
+Each repeat copies sample_shots/ball to a fresh temporary folder (its standard graph is the
+search path @celtex/standard_graph.usda@, found wherever celtex is) and times, as wall-clock
 seconds of the ``celtex render`` process:
 
 - cold: every frame with an empty cache;

@@ -1,9 +1,5 @@
 """celtex.graph — the engine: node model, USD shot loading, hashing, cache, evaluation, CLI.
 
-Importing this package registers celtex's USD codeless schema, which must happen before
-anything touches USD's schema registry (DESIGN.md, "The shot in USD").
+Importing it registers nothing with USD: celtex's codeless schema and its layers' search
+paths are set up when a shot is first loaded or created (see :mod:`celtex.graph.schema`).
 """
-
-from .schema import register_schema_plugin
-
-register_schema_plugin()

@@ -14,30 +14,22 @@ from pathlib import Path
 from .cache import Cache
 from .declare import describe
 from .errors import MissingExtra, NodeFailure
-from .frames import FrameSpecError, parse_frames
-from .registry import registry
+from .frames import FrameSpecError, select_frames
+from .registry import PluginError, registry
 from .shot import ShotError, load_shot
 
 EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE = 0, 1, 2
 
 
-def _shot_and_cache(args):
-    shot = load_shot(args.shot, cache_dir=args.cache)
-    return shot, Cache(shot.cache_dir)
-
-
 def cmd_render(args) -> int:
     from .execute import render
 
-    shot, cache = _shot_and_cache(args)
-    frames = parse_frames(args.frames) if args.frames else shot.frames
-    outside = sorted(set(frames) - set(shot.frames))
-    if outside:
-        print(f"celtex: frames {outside} are outside the shot's range {shot.frames[0]}-{shot.frames[-1]}", file=sys.stderr)
+    if (args.batch is not None or args.retries) and args.scheduler is None:
+        print("celtex: --batch and --retries go with --scheduler", file=sys.stderr)
         return EXIT_USAGE
-    if (args.batch is not None or args.retries) and args.scheduler is None or (args.batch or 1) < 1 or args.retries < 0:
-        print("celtex: --batch (at least 1) and --retries (at least 0) go with --scheduler", file=sys.stderr)
-        return EXIT_USAGE
+    shot = load_shot(args.shot, cache_dir=args.cache)
+    frames = select_frames(args.frames, shot.frames[0], shot.frames[-1])
+    cache = Cache(shot.cache_dir)
     try:
         report = render(shot, frames, cache, workers=args.workers, out_dir=args.out,
                         progress=not args.quiet, explain=print if args.explain else None,
@@ -56,6 +48,8 @@ def cmd_render(args) -> int:
         print(f"  wrote {len(report.written)} output files, e.g. {report.written[-1]}")
     for sheet in report.sheets:
         print(f"  contact sheet: {sheet}")
+    for note in shot.upgrades:
+        print(f"  note: {note}")
     for failure in report.failures:
         print(f"celtex: error: {failure}", file=sys.stderr)
     return EXIT_NODE_FAILED if report.failures else EXIT_OK
@@ -81,6 +75,8 @@ def cmd_graph(args) -> int:
         print("}")
         return EXIT_OK
     print(f"shot {shot.path}  frames {shot.frames[0]}-{shot.frames[-1]}  resolution {shot.resolution[0]}x{shot.resolution[1]}")
+    for note in shot.upgrades:
+        print(f"note: {note}")
     for path, node in shot.nodes.items():
         print(f"{path}  ({node.type.name} v{node.type.version}{', frame-varying' if node.type.frame_varying else ''})")
         for name, wires in node.wires.items():
@@ -162,12 +158,7 @@ def cmd_jobspec(args) -> int:
     from .jobspec import opencue_spec, write_openjd
 
     shot = load_shot(args.shot, cache_dir=args.cache)
-    frames = parse_frames(args.frames) if args.frames else shot.frames
-    outside = sorted(set(frames) - set(shot.frames))
-    if outside or (args.batch is not None and args.batch < 1):
-        why = f"frames {outside} are outside the shot's range {shot.frames[0]}-{shot.frames[-1]}" if outside else "--batch must be at least 1"
-        print(f"celtex: {why}", file=sys.stderr)
-        return EXIT_USAGE
+    frames = select_frames(args.frames, shot.frames[0], shot.frames[-1])
     if args.format == "openjd":
         text = write_openjd(shot, frames, args.output, batch=args.batch)
         how = f"run it with `openjd run {args.output}`, or submit it to a farm that reads Open Job Description"
@@ -187,6 +178,20 @@ def cmd_jobspec(args) -> int:
     return EXIT_OK
 
 
+def cmd_upgrade(args) -> int:
+    from .upgrade import write_upgrades
+
+    shot = load_shot(args.shot)
+    for note in shot.upgrades:
+        print(f"{note.node} ({note.type_name}) v{note.from_version} -> v{note.to_version}")
+    written = write_upgrades(shot)
+    for layer, backup in written:
+        print(f"wrote {layer} (the layer as it was: {backup})")
+    if not written:
+        print(f"{shot.path} is up to date: every node is written for this celtex's node type versions")
+    return EXIT_OK
+
+
 def cmd_contact_sheet(args) -> int:
     from .execute import write_sheets
 
@@ -198,23 +203,25 @@ def cmd_contact_sheet(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="celtex", description="Texture mapping for cel animation, as a cached node graph.")
+    parser.add_argument("--version", action="version", version=f"celtex {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     def shot_command(name, help_text):
         p = sub.add_parser(name, help=help_text)
         p.add_argument("shot", help="the shot layer (shot.usda)")
-        p.add_argument("--cache", help="cache folder (default: the shot's cacheDir, $CELTEX_CACHE, or .celtex/cache beside the shot)")
+        p.add_argument("--cache", help="cache folder (the first set of: this, $CELTEX_CACHE, the shot's cacheDir, "
+                                       ".celtex/cache beside the shot)")
         return p
 
     for name, help_text in (("render", "render frames of a shot"), ("frame", "render one frame in this process")):
         p = shot_command(name, help_text)
         if name == "render":
             p.add_argument("--frames", help="frames to render, e.g. 1-23,30-40x2 (default: the shot's range)")
-            p.add_argument("--workers", type=int, help="local worker processes (default 1; with --scheduler dask, one per core)")
+            p.add_argument("--workers", type=_positive, help="local worker processes (default 1; with --scheduler dask, one per core)")
             p.add_argument("--scheduler", metavar="dask|tcp://HOST:PORT",
                            help="run on Dask distributed: a local cluster (dask) or an existing scheduler's address")
-            p.add_argument("--batch", type=int, metavar="N", help="with --scheduler: N frames per Dask task (default: one task per node and frame)")
-            p.add_argument("--retries", type=int, default=0, metavar="N",
+            p.add_argument("--batch", type=_positive, metavar="N", help="with --scheduler: N frames per Dask task (default: one task per node and frame)")
+            p.add_argument("--retries", type=_not_negative, default=0, metavar="N",
                            help="with --scheduler: run a task lost with a dying worker (or that raised) again up to N times")
             p.add_argument("--no-sheets", action="store_true",
                            help="do not restack the contact sheets (farm batches; `celtex contact-sheet` does it after)")
@@ -230,12 +237,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="openjd: an Open Job Description template (jobtemplate-2023-09, JSON); opencue: an OpenCue job spec (XML)")
     p.add_argument("--show", help="opencue: the show (default: pyoutline's default_show)")
     p.add_argument("--frames", help="frames to render (default: the shot's range)")
-    p.add_argument("--batch", type=int, metavar="N", help="N frames per task (default: one task per frame)")
+    p.add_argument("--batch", type=_positive, metavar="N", help="N frames per task (default: one task per frame)")
     p.add_argument("-o", "--output", type=Path, help="file to write (default: standard output)")
     p.set_defaults(func=cmd_jobspec)
     p = shot_command("graph", "print the shot's node graph")
     p.add_argument("--dot", action="store_true", help="write Graphviz text")
     p.set_defaults(func=cmd_graph)
+    p = sub.add_parser("upgrade", help="write the upgrades of nodes written for older node type versions into the "
+                                       "shot's layers (each layer it changes is kept as LAYER.bak)")
+    p.add_argument("shot", help="the shot layer (shot.usda)")
+    p.set_defaults(func=cmd_upgrade)
     p = shot_command("contact-sheet", "stack the rendered frames of the shot's sheet outputs again")
     p.add_argument("--out", type=Path, help="the folder the frames were rendered under (render --out)")
     p.set_defaults(func=cmd_contact_sheet)
@@ -265,14 +276,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _positive(text: str) -> int:
+    value = int(text) if text.strip().lstrip("-").isdigit() else None
+    if value is None or value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number of 1 or more, not {text!r}")
+    return value
+
+
+def _not_negative(text: str) -> int:
+    value = int(text) if text.strip().lstrip("-").isdigit() else None
+    if value is None or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number of 0 or more, not {text!r}")
+    return value
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("celtex")
+    except PackageNotFoundError:
+        return "(not installed)"
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse printed a usage error (2), or --help / --version (0)
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
     try:
         return args.func(args)
     except ShotError as exc:
         print(f"celtex: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except (FrameSpecError, MissingExtra) as exc:
+    except (FrameSpecError, MissingExtra, PluginError) as exc:
         print(f"celtex: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except NodeFailure as exc:

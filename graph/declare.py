@@ -124,6 +124,14 @@ class NodeType:
         raise NotImplementedError
 
     @classmethod
+    def validate(cls, stage, prim) -> list[str]:
+        """Problems with what this node reads from the shot that its declaration cannot
+        express, found at load before any compute (``stage`` is the composed shot, ``prim``
+        the node prim, whose declared parameters have already been checked): one line each,
+        naming the prim and attribute and what to author. The default finds none."""
+        return []
+
+    @classmethod
     def schema_name(cls) -> str:
         """The USD prim type of this node's codeless schema, e.g. ``CeltexUvRender``."""
         return "Celtex" + "".join(part.capitalize() for part in re.split(r"[_.\-]", cls.name))

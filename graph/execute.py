@@ -62,7 +62,8 @@ class Progress:
             return
         c = self.counts
         text = (f"{self.done}/{self.total} tasks  computed {c['computed']}  cached {c['cached']}"
-                f"  failed {c['failed'] + c['skipped']}  ({outcome.node} frame {outcome.frame})")
+                f"  failed {c['failed']}" + (f"  skipped {c['skipped']}" if c["skipped"] else "")
+                + f"  ({outcome.node} frame {outcome.frame})")
         if self.tty:
             filled = int(30 * self.done / max(self.total, 1))
             self.stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {text}\x1b[K")

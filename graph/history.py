@@ -34,7 +34,11 @@ class History:
 
 
 def explain_change(before: dict | None, after: dict) -> str:
-    """Why a node recomputed: the ingredients that differ from its last evaluation."""
+    """Why a node recomputed: the ingredients that differ from its last evaluation.
+
+    ``before`` comes back from the JSON history, so ``after`` is compared as JSON too: a
+    tuple default and the list it was stored as are one value."""
+    after = json.loads(json.dumps(after, sort_keys=True))
     if before is None:
         return "first evaluation of this node and frame"
     if before == after:

@@ -2,11 +2,14 @@
 
 The new shot folder gets a ``shot.usda`` that sublayers an empty ``markers.usda`` (the
 artist's strokes and pairs go there), the user's model and camera layers, and the standard
-graph layer that ``celtex.nodes`` registers — the same layer the sample shots sublayer. The
+graph layer that ``celtex.nodes`` registers — the same layer the sample shots sublayer, by
+its search path ``@celtex/standard_graph.usda@`` (USD's resolver finds it wherever celtex is
+installed, so the shot survives a move of the checkout or the virtual environment). The
 shot layer points every node's ``inputs:model``/``inputs:camera`` relationship at the
 user's prims and sets the ``inputs:art``, ``inputs:texture`` and ``inputs:plate`` assets, so
-the graph itself stays the shared, upgradable layer. Nothing here knows a concrete node:
-the template is found through the registry and edited by parameter name.
+the graph itself stays the shared, upgradable layer; each node it overrides also records
+the ``node:typeVersion`` the override was written for (see upgrade.py). Nothing here knows
+a concrete node: the template is found through the registry and edited by parameter name.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from pathlib import Path
 
 from .frames import frame_path, parse_frames
 from .registry import registry
-from .shot import ShotError
+from .shot import ShotError, prepare_usd
 
 #: Terminal outputs of a new shot: (CeltexOutput name, node output name, path, sheet).
 OUTPUTS = (("Frame", "frame", "render/frame.####.exr", None),
@@ -40,7 +43,7 @@ def new_shot(shot_dir: Path, *, model: Path, camera: Path, art: str, texture: Pa
     """Write a new shot folder; returns the shot layer's path."""
     from pxr import Gf, Sdf, Usd
 
-    template = registry().standard_graph
+    template = prepare_usd().standard_graph
     if template is None:
         raise ShotError("no standard graph layer is registered (is celtex.nodes installed?)")
     shot_dir = Path(shot_dir).resolve()
@@ -65,7 +68,7 @@ def new_shot(shot_dir: Path, *, model: Path, camera: Path, art: str, texture: Pa
 
     rel = lambda p: os.path.relpath(Path(p).resolve(), shot_dir)  # noqa: E731
     layer = Sdf.Layer.CreateNew(str(shot_dir / "shot.usda"))
-    layer.subLayerPaths = ["./markers.usda", rel(model), rel(camera), str(template)]
+    layer.subLayerPaths = ["./markers.usda", rel(model), rel(camera), template]
     layer.startTimeCode, layer.endTimeCode = frame_list[0], frame_list[-1]
     stage = Usd.Stage.Open(layer)
     shot = stage.DefinePrim("/Shot", "CeltexShot")
@@ -83,6 +86,8 @@ def new_shot(shot_dir: Path, *, model: Path, camera: Path, art: str, texture: Pa
                 prim.CreateAttribute(f"inputs:{param.name}", Sdf.ValueTypeNames.Asset).Set(assets[param.name])
         for output in node_type.outputs if node_type else ():
             sources.setdefault(output.name, prim.GetPath().AppendProperty(f"outputs:{output.name}"))
+        if node_type and layer.GetPrimAtPath(prim.GetPath()):  # an override written for this version
+            prim.GetAttribute("node:typeVersion").Set(node_type.version)
     for name, output, path, sheet in OUTPUTS:
         if output not in sources:
             continue
@@ -109,8 +114,9 @@ def _image_size(first: Path) -> tuple[int, int]:
 
 def copy_shot(shot: Path, dest_dir: Path) -> Path:
     """Copy a shot's folder (without its cache and renders) to ``dest_dir``; sublayers that
-    point outside the folder are re-anchored as absolute paths, so the copy composes the
-    same. Returns the copy's shot layer. For trying edits on a shot without touching it."""
+    point outside the folder by a relative path are re-anchored as absolute paths, so the
+    copy composes the same (search paths such as ``celtex/standard_graph.usda`` stay as they
+    are). Returns the copy's shot layer. For trying edits on a shot without touching it."""
     import shutil
 
     from pxr import Sdf
@@ -122,7 +128,8 @@ def copy_shot(shot: Path, dest_dir: Path) -> Path:
     paths = []
     for sub in layer.subLayerPaths:
         source = (shot.parent / sub).resolve()
-        paths.append(sub if os.path.isabs(sub) or source.is_relative_to(shot.parent) else str(source))
+        anchored = sub.startswith(("./", "../"))
+        paths.append(str(source) if anchored and not source.is_relative_to(shot.parent) else sub)
     layer.subLayerPaths = paths
     layer.Save()
     return copy

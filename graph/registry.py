@@ -4,7 +4,13 @@ The engine never imports a concrete node. Node types arrive through the entry-po
 ``celtex.node_types`` (celtex's own stages are one entry there, a studio's package another),
 each entry a callable that receives the :class:`Registry` and registers its types. For quick
 studio tools and tests, ``CELTEX_NODE_MODULES`` may also name modules (comma-separated)
-whose ``register(registry)`` function is called.
+whose ``register(registry)`` function is called. A plugin that cannot be loaded is a
+:class:`PluginError` naming it and the cause (a usage error, exit 2).
+
+Beside node types, a plugin registers the folders it ships USD layers in (USD search paths,
+so a shot names ``@celtex/standard_graph.usda@`` instead of an installed path) and the
+upgrade functions of its node types: ``register_upgrade("warp", 1, fn)`` rewrites a node's
+opinions written for warp v1 into v2's (see :mod:`celtex.graph.upgrade`).
 """
 
 from __future__ import annotations
@@ -12,6 +18,8 @@ from __future__ import annotations
 import importlib
 import os
 from importlib.metadata import entry_points
+from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 
 from .declare import NodeType
@@ -20,14 +28,27 @@ ENTRY_POINT_GROUP = "celtex.node_types"
 ENV_MODULES = "CELTEX_NODE_MODULES"
 
 
+class PluginError(Exception):
+    """A node-type plugin (entry point or ``CELTEX_NODE_MODULES`` module) that cannot be loaded."""
+
+
+#: An upgrade function: rewrites one layer's opinions of a node prim (an ``Sdf.PrimSpec``)
+#: from one type version to the next.
+Upgrade = Callable[[object], None]
+
+
 class Registry:
-    """Node types by name."""
+    """Node types by name, the USD search paths of their layers, and their upgrades."""
 
     def __init__(self) -> None:
         self._types: dict[str, type[NodeType]] = {}
         self._origin: dict[str, str] = {}
-        #: The graph layer ``celtex new`` starts a shot from (celtex.nodes sets it).
-        self.standard_graph: Path | None = None
+        self._upgrades: dict[tuple[str, int], Upgrade] = {}
+        #: Folders searched for search-path asset paths (``@celtex/standard_graph.usda@``).
+        self.search_paths: list[Path] = []
+        #: The graph layer ``celtex new`` starts a shot from, as a search-path asset path
+        #: (celtex.nodes sets it).
+        self.standard_graph: str | None = None
 
     def register(self, node_type: type[NodeType], *, origin: str = "") -> None:
         node_type.check_declaration()
@@ -38,6 +59,26 @@ class Registry:
                 f"the one from {self._origin[node_type.name]}")
         self._types[node_type.name] = node_type
         self._origin[node_type.name] = origin or node_type.__module__
+
+    def register_upgrade(self, type_name: str, from_version: int, upgrade: Upgrade) -> None:
+        """Register ``upgrade``, which rewrites ``type_name``'s opinions written for
+        ``from_version`` into those of ``from_version + 1`` (OpenTimelineIO's schema
+        upgrades). A version step with no function changes no opinion."""
+        if not isinstance(from_version, int) or from_version < 1:
+            raise ValueError(f"upgrade of {type_name!r}: from_version must be a positive int, got {from_version!r}")
+        if (type_name, from_version) in self._upgrades:
+            raise ValueError(f"upgrade of {type_name!r} from v{from_version} is registered twice")
+        self._upgrades[type_name, from_version] = upgrade
+
+    def upgrades(self, type_name: str, from_version: int, to_version: int) -> list[Upgrade]:
+        """The chain of upgrade functions taking ``type_name`` from one version to another."""
+        return [u for v in range(from_version, to_version) if (u := self._upgrades.get((type_name, v)))]
+
+    def add_search_path(self, folder: Path) -> None:
+        """Let shots name the USD layers under ``folder`` by search path (``@pkg/layer.usda@``)."""
+        folder = Path(folder).resolve()
+        if folder not in self.search_paths:
+            self.search_paths.append(folder)
 
     def get(self, name: str) -> type[NodeType] | None:
         return self._types.get(name)
@@ -61,8 +102,25 @@ def registry() -> Registry:
     if _REGISTRY is None:
         reg = Registry()
         for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
-            ep.load()(reg)
+            with _loading(f"plugin {ep.name!r} (entry point {ep.value} in {ENTRY_POINT_GROUP})"):
+                ep.load()(reg)
         for module_name in filter(None, (m.strip() for m in os.environ.get(ENV_MODULES, "").split(","))):
-            importlib.import_module(module_name).register(reg)
+            with _loading(f"plugin module {module_name!r} (from ${ENV_MODULES})"):
+                module = importlib.import_module(module_name)
+                if not callable(getattr(module, "register", None)):
+                    raise PluginError(f"plugin module {module_name!r} (from ${ENV_MODULES}) has no register(registry) function")
+                module.register(reg)
         _REGISTRY = reg
     return _REGISTRY
+
+
+@contextmanager
+def _loading(what: str):
+    """Turns any failure while loading one plugin into a :class:`PluginError` naming it."""
+    try:
+        yield
+    except PluginError:
+        raise
+    except Exception as exc:
+        cause = str(exc) if isinstance(exc, ImportError) else f"{type(exc).__name__}: {exc}"
+        raise PluginError(f"cannot load {what}: {cause}") from exc

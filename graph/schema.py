@@ -4,8 +4,11 @@ usd-core ships no ``usdGenSchema``, so ``celtex schema`` writes ``schemas/plugIn
 and ``schemas/generatedSchema.usda`` itself: one concrete typed schema per node type
 (``CeltexWarp`` …) whose ``inputs:*`` carry the declared defaults and docs, plus the shot
 prims ``CeltexShot`` and ``CeltexOutput``. The plugin must be registered before anything
-first touches USD's schema registry — later registration is silently ignored — so
-``celtex.graph`` registers it on import and checks that the definitions are found.
+first touches USD's schema registry — later registration is silently ignored. Importing
+celtex registers nothing (inside a host application that would register into the host's
+USD): :func:`register_schema_plugin` runs when a shot is first loaded or created, before
+celtex opens any stage, and warns when the registry was used already. A host that uses
+USD before it loads a shot puts ``schemas/`` on ``PXR_PLUGINPATH_NAME`` instead.
 """
 
 from __future__ import annotations
@@ -27,10 +30,11 @@ SHOT_PRIMS = [
      "stage's startTimeCode and endTimeCode; CeltexOutput children say where terminal "
      "outputs are written.",
      ['uniform int2 resolution = (512, 512) (\n        doc = "Image size (width, height) in pixels of every 2-D curve and image in the shot."\n    )',
-      'uniform asset cacheDir (\n        doc = "Cache folder; relative to this layer. Default: .celtex/cache beside the shot layer."\n    )']),
+      'uniform asset cacheDir (\n        doc = "Cache folder; relative to this layer. --cache and $CELTEX_CACHE take precedence. Default: .celtex/cache beside the shot layer."\n    )']),
     ("CeltexOutput",
      "A terminal output: the node output named by `source` is also written to `path` "
-     "(#### or %04d replaced by the frame number).",
+     "(its frame pattern replaced by the frame number: # is four digits, ## and longer runs "
+     "that many, @ one digit each, %04d as printf).",
      ['uniform asset path (\n        doc = "Frame-numbered output file, relative to the layer that authors it."\n    )',
       'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )',
       'uniform asset sheet (\n        doc = "Optional: an image stacking every frame\'s output top to bottom (a contact sheet), written after each render."\n    )']),
@@ -119,12 +123,21 @@ def builtin_node_types() -> list[type[NodeType]]:
     return [t for t in reg.types() if reg.origin(t.name).startswith("celtex.nodes")]
 
 
+_registered = False
+
+
 def register_schema_plugin() -> None:
-    """Register schemas/ with USD's plug-in registry and check the definitions are found."""
+    """Register schemas/ with USD's plug-in registry (once per process) and check that the
+    definitions are found."""
+    global _registered
+    if _registered:
+        return
     from pxr import Plug, Usd
 
     Plug.Registry().RegisterPlugins(str(SCHEMA_DIR))
+    _registered = True
     if Usd.SchemaRegistry().FindConcretePrimDefinition("CeltexShot") is None:
         warnings.warn(
-            "celtex's USD schema is not registered: USD's schema registry was used before "
-            "celtex.graph was imported. Import celtex.graph first.", RuntimeWarning, stacklevel=2)
+            "celtex's USD schema is not registered: USD's schema registry was used in this "
+            f"process before celtex loaded a shot. Set PXR_PLUGINPATH_NAME={SCHEMA_DIR} so USD "
+            "finds it at startup.", RuntimeWarning, stacklevel=2)

@@ -72,6 +72,7 @@ class Shot:
     cache_dir: Path
     nodes: dict[str, Node]          # topological order: upstream first
     outputs: list[ShotOutput]
+    upgrades: list = field(default_factory=list)  # UpgradeNote per node upgraded in memory
 
     # -- parameters at a frame -------------------------------------------------------------
 
@@ -130,18 +131,79 @@ def authoring_layer_dir(attr, time) -> str:
     return os.getcwd()
 
 
+def prepare_usd():
+    """celtex's USD set-up, done before it opens any stage (never at import): the codeless
+    schema registered, and the folders plugins ship layers in (``@celtex/standard_graph.usda@``)
+    set as ArDefaultResolver's search paths, so a shot names celtex's layers wherever celtex
+    is installed. Returns the node-type registry."""
+    from pxr import Ar
+
+    from .schema import register_schema_plugin
+
+    global _search_paths
+    register_schema_plugin()
+    reg = registry()
+    paths = [str(p) for p in reg.search_paths]
+    if paths != _search_paths:
+        Ar.DefaultResolver.SetDefaultSearchPath(paths)
+        _search_paths = paths
+    return reg
+
+
+_search_paths: list[str] | None = None
+
+
+def _open_layer_stack(path: Path) -> tuple[list, list[str]]:
+    """Open the shot layer and every sublayer below it, before the stage composes them: a
+    missing or unreadable one is named with the layer that lists it (composition would only
+    show its consequences, a relationship target that does not exist). Returns the open
+    layers (hold them while the stage opens) and the problems."""
+    from pxr import Sdf, Tf
+
+    try:
+        root = Sdf.Layer.FindOrOpen(str(path))
+    except Tf.ErrorException as exc:
+        raise ShotError(f"cannot open shot {path}: {exc}") from None
+    layers, problems, seen = [root], [], {root.identifier}
+    for layer in layers:
+        for sub in layer.subLayerPaths:
+            identifier = layer.ComputeAbsolutePath(sub)
+            try:
+                child, why = Sdf.Layer.FindOrOpen(identifier), "not found"
+            except Tf.ErrorException as exc:  # "Error in '<function>' at line N in file F : '<what>'"
+                child, why = None, str(exc).rsplit(" : ", 1)[-1].strip().strip("'").strip()
+            if child is None:
+                where = identifier if os.path.isabs(identifier) else \
+                    f"searched beside the layer and in {', '.join(_search_paths or []) or 'no search path'}"
+                problems.append(f"{layer.realPath or layer.identifier}: sublayer @{sub}@ cannot be opened ({why}; {where})")
+            elif child.identifier not in seen:
+                seen.add(child.identifier)
+                layers.append(child)
+    return layers, problems
+
+
 def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None) -> Shot:
-    """Open and validate a shot layer. Raises :class:`ShotError` listing every problem."""
+    """Open and validate a shot layer. Raises :class:`ShotError` listing every problem.
+
+    Node prims written for older node type versions are upgraded in memory
+    (:mod:`celtex.graph.upgrade`); ``Shot.upgrades`` says which.
+    """
     from pxr import Tf, Usd
+
+    from .upgrade import VERSION_ATTR, apply_upgrades
 
     path = Path(path).resolve()
     if not path.is_file():
         raise ShotError(f"shot file not found: {path}")
+    reg = prepare_usd()
+    layers, problems = _open_layer_stack(path)
+    if problems:
+        raise ShotError(f"invalid shot {path}:\n  " + "\n  ".join(problems))
     try:
-        stage = Usd.Stage.Open(str(path))
+        stage = Usd.Stage.Open(layers[0])
     except Tf.ErrorException as exc:
         raise ShotError(f"cannot open shot {path}: {exc}") from None
-    problems: list[str] = []
+    del layers
     shot_prims = [p for p in stage.Traverse() if p.GetTypeName() == "CeltexShot"]
     if len(shot_prims) != 1:
         raise ShotError(f"{path}: expected exactly one CeltexShot prim, found {len(shot_prims)}")
@@ -153,25 +215,37 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
     resolution = (int(res[0]), int(res[1]))
     if min(resolution) < 1:
         problems.append(f"{shot_prim.GetPath()}.resolution must be positive, got {resolution}")
-    if cache_dir is None:
+    if cache_dir is None:  # --cache, then $CELTEX_CACHE, then the shot's cacheDir, then beside the shot
         authored = shot_prim.GetAttribute("cacheDir").Get()
         cache_dir = os.environ.get("CELTEX_CACHE") or (
             os.path.join(path.parent, authored.path) if authored and authored.path else path.parent / ".celtex" / "cache")
 
     nodes = {str(p.GetPath()): p for p in stage.Traverse() if p.HasAttribute("node:type")}
-    resolved: dict[str, Node] = {}
-    reg = registry()
+    typed: dict[str, type[NodeType]] = {}
     for prim_path, prim in nodes.items():
         type_name = prim.GetAttribute("node:type").Get()
         node_type = reg.get(type_name)
         if node_type is None:
             problems.append(f"{prim_path}.node:type: unknown node type {type_name!r} (known: {', '.join(reg.names()) or 'none'})")
             continue
-        version = prim.GetAttribute("node:typeVersion").Get() if prim.HasAttribute("node:typeVersion") else None
-        if version is not None and version > node_type.version:
-            problems.append(f"{prim_path}.node:typeVersion: the shot needs {type_name} v{version}, this celtex has v{node_type.version}")
-        node = Node(prim_path, node_type, prim)
-        problems += _check_params(node)
+        version_attr = prim.GetAttribute(VERSION_ATTR)
+        if not version_attr or not version_attr.HasAuthoredValue():
+            problems.append(f"{prim_path}.{VERSION_ATTR}: missing; author the {type_name} version the node was "
+                            f"written for (uniform int {VERSION_ATTR} = {node_type.version} for this celtex)")
+            continue
+        if version_attr.Get() > node_type.version:
+            problems.append(f"{prim_path}.{VERSION_ATTR}: the shot needs {type_name} v{version_attr.Get()}, "
+                            f"this celtex has v{node_type.version}; install a newer celtex")
+            continue
+        typed[prim_path] = node_type
+    upgrade_problems, upgrades = apply_upgrades(stage, {p: nodes[p] for p in typed}, reg)
+    problems += upgrade_problems
+
+    resolved: dict[str, Node] = {}
+    for prim_path, node_type in typed.items():
+        node = Node(prim_path, node_type, nodes[prim_path])
+        param_problems = _check_params(node)
+        problems += param_problems or node_type.validate(stage, node.prim)
         problems += _resolve_wires(node, nodes, reg)
         resolved[prim_path] = node
 
@@ -203,7 +277,7 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
     if problems:
         raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
     order = _topological_order(resolved)
-    return Shot(path, stage, frames, resolution, Path(cache_dir), {p: resolved[p] for p in order}, outputs)
+    return Shot(path, stage, frames, resolution, Path(cache_dir), {p: resolved[p] for p in order}, outputs, upgrades)
 
 
 def _check_params(node: Node) -> list[str]:

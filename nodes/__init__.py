@@ -25,4 +25,7 @@ def register(registry) -> None:
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
                       WarpNode, RenderNode, CompositeNode, ContactRowNode):
         registry.register(node_type)
-    registry.standard_graph = Path(__file__).resolve().parent / "standard_graph.usda"
+    # layers/ is a USD search path: shots sublayer @celtex/standard_graph.usda@, found
+    # wherever celtex is installed
+    registry.add_search_path(Path(__file__).resolve().parent / "layers")
+    registry.standard_graph = "celtex/standard_graph.usda"

@@ -27,6 +27,7 @@ Image space follows DESIGN.md: pixels, origin top-left, x right, y down.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, replace
 from functools import partial
 from typing import Literal, Sequence
@@ -40,7 +41,7 @@ from celtex.graph.errors import BadInput
 
 from . import surface_distance
 from .camera import Camera
-from .curves import MarkerCurve
+from .curves import MODEL_LABELS, MarkerCurve
 from .mesh import TriMesh
 from .node_io import new_layer_stage, read_marker_layer, shot_camera, shot_mesh
 from .surface_distance import SurfaceDistances
@@ -780,6 +781,48 @@ def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
     return pairs
 
 
+#: The forms of a pair's ``celtex:model``: a detected marker's label with an optional index,
+#: or :data:`ST_PREFIX` and a curve prim.
+SELECTOR = re.compile(rf"^(?:(?:{'|'.join(map(re.escape, MODEL_LABELS))})(?::\d+)?|{ST_PREFIX}\S.*)$")
+
+
+def pair_problems(stage, pairs_path: str, where: str) -> list[str]:
+    """What is wrong with the pairs under ``pairs_path`` on any frame, said once at load: a
+    scope without pairs, a ``celtex:drawing`` naming no existing stroke, a ``celtex:model``
+    of unknown form. ``where`` names the warp's relationship."""
+    from pxr import Usd
+
+    root = stage.GetPrimAtPath(pairs_path)
+    if not root:
+        return []  # reported as a missing relationship target
+    problems, count = [], 0
+    for prim in root.GetChildren():
+        model, rel = prim.GetAttribute("celtex:model"), prim.GetRelationship("celtex:drawing")
+        if not model and not rel:
+            continue
+        count += 1
+        at = f"marker pair {prim.GetPath()}"
+        targets = rel.GetTargets() if rel else []
+        if len(targets) != 1:
+            problems.append(f"{at}.celtex:drawing must target one stroke, e.g. </Markers/Strokes/outline>")
+        elif not stage.GetPrimAtPath(targets[0]):
+            problems.append(f"{at}.celtex:drawing: the stroke {targets[0]} does not exist; draw it, or point "
+                            "the pair at a stroke that does")
+        times = model.GetTimeSamples() if model else []
+        selectors = {model.Get(Usd.TimeCode(t)) for t in times} if times else {model.Get() if model else None}
+        for selector in sorted(selectors, key=str):
+            if not isinstance(selector, str) or not SELECTOR.match(selector):
+                problems.append(f"{at}.celtex:model: {selector!r} is no model marker selector; one of "
+                                f"{'|'.join(MODEL_LABELS)} with an optional :N (N-th longest), or {ST_PREFIX}<curve prim>")
+    if count == 0:
+        layer = root.GetPrimStack()[0].layer
+        problems.append(
+            f"{where}: no marker pairs under {pairs_path} (in {layer.realPath or layer.identifier}): author one per "
+            "feature, a rough stroke over the ink (a BasisCurves under /Markers/Strokes) and a pair naming it, e.g. "
+            'def "outline" { string celtex:model = "silhouette:0"  rel celtex:drawing = </Markers/Strokes/outline> }')
+    return problems
+
+
 def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: float) -> MarkerCurve:
     """The model marker a selector names: ``<label>[:<index>]``, index 0 being the longest
     marker of that label on the frame (``silhouette:0``, ``border:u0``, ``border:u0:1``)."""
@@ -933,6 +976,11 @@ class WarpNode(NodeType):
         Param("f_adj", "float", 2.5, "f′ of the §6.4 contribution", range=(0.0, 16.0)),
     )
     outputs = (Output("mesh", "usd", "an over of the model mesh's points, time-sampled at the frame (schemas/files/warp.md)"),)
+
+    @classmethod
+    def validate(cls, stage, prim) -> list[str]:
+        pairs = prim.GetRelationship("inputs:pairs").GetTargets()
+        return pair_problems(stage, str(pairs[0]), f"{prim.GetPath()}.inputs:pairs") if pairs else []
 
     def compute(self, ctx) -> None:
         from pxr import Sdf, UsdGeom, Vt

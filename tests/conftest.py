@@ -24,3 +24,9 @@ os.environ["CELTEX_NODE_MODULES"] = "toy_nodes"
 os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(TESTS_DIR), os.environ.get("PYTHONPATH")]))
 if str(TESTS_DIR) not in sys.path:
     sys.path.insert(0, str(TESTS_DIR))
+
+# celtex registers its USD schema when it first loads a shot; tests that define celtex prims
+# before loading any shot need it registered first, as a host application would at startup.
+from celtex.graph.schema import register_schema_plugin  # noqa: E402
+
+register_schema_plugin()

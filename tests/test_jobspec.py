@@ -63,7 +63,7 @@ def test_template_is_valid_and_its_tasks_cover_every_frame_once(tmp_path, capsys
 def test_bad_batch_is_a_usage_error(tmp_path, capsys):
     shot = write_toy_shot(tmp_path / "s", frames=2)
     assert main(["jobspec", str(shot), "--batch", "0"]) == 2
-    assert "--batch must be at least 1" in capsys.readouterr().err
+    assert "argument --batch: must be a whole number of 1 or more, not '0'" in capsys.readouterr().err
 
 
 def test_openjd_cli_runs_the_template_and_renders_every_frame(tmp_path):

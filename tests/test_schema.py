@@ -1,6 +1,7 @@
 """The USD codeless schema: generated from the declarations, committed, and registered."""
 
 import json
+import os
 
 import numpy as np
 
@@ -49,3 +50,30 @@ def test_every_builtin_parameter_default_is_in_the_schema():
                 assert list(value) == list(expected), (t.name, p.name)
             else:
                 assert value == expected, (t.name, p.name)
+
+
+def test_importing_celtex_registers_nothing_with_usd_until_a_shot_is_loaded(tmp_path):
+    # a fresh interpreter, as inside a host application: importing celtex (engine, CLI,
+    # nodes) leaves the host's USD alone; loading a shot registers the schema, before any
+    # stage is opened, so its prim definitions are found
+    import subprocess
+    import sys
+
+    from toy_shot import write_toy_shot
+
+    shot = write_toy_shot(tmp_path / "s", frames=1)
+    script = f"""
+import celtex.graph, celtex.graph.cli, celtex.graph.shot, celtex.graph.execute, celtex.nodes
+from celtex.graph.registry import registry
+registry()
+from pxr import Plug, Usd
+print("before", [p.name for p in Plug.Registry().GetAllPlugins() if p.name == "celtex"])
+from celtex.graph.shot import load_shot
+load_shot({str(shot)!r})
+print("after", [p.name for p in Plug.Registry().GetAllPlugins() if p.name == "celtex"],
+      Usd.SchemaRegistry().FindConcretePrimDefinition("CeltexShot") is not None)
+"""
+    env = {k: v for k, v in os.environ.items() if k != "PXR_PLUGINPATH_NAME"}
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[:2] == ["before []", "after ['celtex'] True"]

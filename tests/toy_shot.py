@@ -32,6 +32,7 @@ def Scope "Graph"
 {{
     def "Source"
     {{
+        uniform int node:typeVersion = 1
         uniform token node:type = "toy_source"
         float inputs:value = 3
         asset inputs:file = @data/in.txt@
@@ -39,12 +40,14 @@ def Scope "Graph"
     }}
     def "Source2"
     {{
+        uniform int node:typeVersion = 1
         uniform token node:type = "toy_source"
         float inputs:value.timeSamples = {{ {samples} }}
         token outputs:data
     }}
     def "Scale"
     {{
+        uniform int node:typeVersion = 1
         uniform token node:type = "toy_scale"
         token inputs:src.connect = </Graph/Source.outputs:data>
         float inputs:gain = 2
@@ -52,6 +55,7 @@ def Scope "Graph"
     }}
     def "Sum"
     {{
+        uniform int node:typeVersion = 1
         uniform token node:type = "toy_sum"
         token inputs:items.connect = [</Graph/Scale.outputs:data>, </Graph/Source2.outputs:data>]
         int inputs:fail_frame = {fail_frame}
