@@ -9,6 +9,11 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.celtex-installed
 # Mesa's EGL and llvmpipe, for headless OpenGL rendering (moderngl) without a GPU
 DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libgl1
+BENCH_EXTRAS := .[test,bench]
+# Run a pip command with its output in $(VENV)/setup.log, shown in full only when it fails:
+# pip and setuptools print notices even with -q (BuildBackendWarning blocks about editable
+# installs) that a newcomer reads as errors.
+quietly = { $(1); } > $(VENV)/setup.log 2>&1 || { cat $(VENV)/setup.log; echo "celtex: setup failed; the log above is also in $(VENV)/setup.log"; exit 1; }
 
 .PHONY: setup system-packages demo test bench clean-cache
 
@@ -30,10 +35,10 @@ system-packages:
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "celtex needs Python >= 3.11, found " + sys.version.split()[0])'
-	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test]'
-	touch $(STAMP)
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	@echo "celtex: installing celtex and its Python packages into $(VENV) (log: $(VENV)/setup.log)"
+	@$(call quietly,$(PY) -m pip install -q --upgrade pip && $(PY) -m pip install -q -e '.[test]')
+	@touch $(STAMP)
 
 demo: setup
 	$(VENV)/bin/celtex render sample_shots/ball/shot.usda --workers 2
@@ -44,7 +49,7 @@ test: setup
 	$(PY) -m pytest
 
 bench: setup
-	@$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[test,bench]'
+	@$(PY) -c 'import matplotlib' 2>/dev/null || $(call quietly,$(PY) -m pip install -q -e '$(BENCH_EXTRAS)')
 	$(PY) bench/run.py
 
 clean-cache:
