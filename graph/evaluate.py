@@ -18,6 +18,7 @@ from typing import Any
 from .cache import Cache
 from .errors import BadInput, NodeFailure
 from .keys import hash_ingredients, node_ingredients
+from .provenance import writing_outputs
 from .shot import Shot
 
 
@@ -130,7 +131,8 @@ def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
     ctx = Context(task.node, task.frame, task.params, inputs, shot.resolution, written, shot)
     start = time.perf_counter()
     try:
-        node.type().compute(ctx)
+        with writing_outputs(node.type.name, node.type.version):
+            node.type().compute(ctx)
         cache.commit(task.node_type, task.key, written, task.ingredients)
     except Exception as exc:  # any failure of a node is reported, never half-committed
         cache.discard(written)

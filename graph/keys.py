@@ -1,6 +1,7 @@
 """Cache keys: what a node reads at a frame, hashed (DESIGN.md, "The engine contract").
 
-A node's key for a frame is the SHA-256 of its type and version, its parameters resolved at
+A node's key for a frame is the SHA-256 of its type and version, celtex's file format version
+(every output file carries it: provenance.py), its parameters resolved at
 that frame, the keys of its upstream outputs, the content digests of the external files it
 reads, and the digests of the USD prims it reads (their attribute values at the frame). Not
 its name or prim path, so identical nodes share an entry, and not the frame, unless the
@@ -15,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .provenance import FORMAT
 
 
 def canonical_json(value: Any) -> str:
@@ -77,6 +80,6 @@ def node_ingredients(shot, node, frame: float, upstream: dict[str, list[str]], d
             hashed[p.name] = {"prim": prim_digest(prim, frame)} if prim else None
         else:
             hashed[p.name] = value
-    ingredients = {"type": node.type.name, "version": node.type.version, "params": hashed,
+    ingredients = {"type": node.type.name, "version": node.type.version, "format": FORMAT, "params": hashed,
                    "inputs": upstream, "frame": frame if node.type.frame_varying else None}
     return ingredients, params

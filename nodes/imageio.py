@@ -13,7 +13,9 @@ writes through :func:`write_exr` or :func:`write_png8`, so the conventions of DE
 - every failure is an :class:`ImageReadError` or :class:`ImageWriteError` carrying the path and
   OpenImageIO's own message; the node layer adds the node and frame.
 
-Writes go to exactly the path given: atomic commit into the cache is the engine's job.
+Writes go to exactly the path given: atomic commit into the cache is the engine's job. A file
+written during a node's compute carries the format version and the node's type and version
+(:mod:`celtex.graph.provenance`) in its header.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from typing import Any, Literal
 
 import numpy as np
 import OpenImageIO as oiio
+
+from celtex.graph.provenance import output_metadata
 
 __all__ = [
     "Image",
@@ -206,7 +210,12 @@ def _checked_pixels(path: Path, pixels: np.ndarray) -> np.ndarray:
     return pixels
 
 
-def _write(path: Path, spec: oiio.ImageSpec, pixels: np.ndarray) -> None:
+def _write(path: Path, spec: oiio.ImageSpec, pixels: np.ndarray, *, text_metadata: bool = False) -> None:
+    # A node's output says what made it (celtex:format, celtex:nodeType, celtex:nodeVersion;
+    # celtex.graph.provenance): typed EXR header attributes, or PNG text chunks (text only).
+    for name, value in output_metadata().items():
+        if spec.getattribute(name) is None:
+            spec.attribute(name, str(value) if text_metadata else value)
     output = oiio.ImageOutput.create(str(path))
     if output is None:
         raise ImageWriteError(path, _oiio_message())
@@ -289,4 +298,4 @@ def write_png8(path: str | Path, pixels: np.ndarray) -> None:
     if nchannels in (2, 4):
         spec.alpha_channel = nchannels - 1
         spec.attribute("oiio:UnassociatedAlpha", 1)
-    _write(path, spec, encoded)
+    _write(path, spec, encoded, text_metadata=True)

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from celtex.graph.errors import BadInput
+from celtex.graph.provenance import stamp_layer
 from celtex.nodes.camera import Camera, camera_from_usd
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr
 from celtex.nodes.mesh import MeshError, TriMesh, mesh_from_usd
@@ -47,10 +48,23 @@ def write_passes(path: Path, passes: dict[str, np.ndarray], attributes: dict | N
 
 
 def new_layer_stage(path: Path):
-    """A stage whose root layer will be saved at ``path`` (a .usda cache temp file)."""
+    """A stage whose root layer will be saved at ``path`` (a .usda cache temp file) by
+    :func:`save_layer`."""
     from pxr import Usd
 
     return Usd.Stage.CreateNew(str(path))
+
+
+def save_layer(stage) -> None:
+    """Save a node's output layer with celtex's metadata: its one root prim as the default
+    prim, ``upAxis``, ``metersPerUnit``, and the format and node in ``customLayerData``
+    (:func:`celtex.graph.provenance.stamp_layer`). Every USD layer a node writes is saved here."""
+    layer = stage.GetRootLayer()
+    roots = [prim.name for prim in layer.rootPrims]
+    if len(roots) != 1:
+        raise ValueError(f"a node's output layer has one root prim; {layer.identifier} has {roots}")
+    stamp_layer(layer, roots[0])
+    layer.Save()
 
 
 def open_layer_stage(path: Path):
@@ -124,4 +138,4 @@ def write_marker_layer(path: Path, markers, periodic: tuple[bool, bool]) -> None
     stage = new_layer_stage(path)
     write_markers(stage, MARKERS_ROOT, markers)
     write_periodic(stage.GetPrimAtPath(MARKERS_ROOT), periodic)
-    stage.GetRootLayer().Save()
+    save_layer(stage)

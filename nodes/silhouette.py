@@ -47,7 +47,7 @@ from scipy.sparse import csgraph
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, Chain, write_chains
 from celtex.nodes.node_io import (
-    BORDERS, CHAINS_ROOT, PERIODIC_U, PERIODIC_V, new_layer_stage, read_passes, write_periodic,
+    BORDERS, CHAINS_ROOT, PERIODIC_U, PERIODIC_V, new_layer_stage, read_passes, save_layer, write_periodic,
 )
 
 #: Default colour tolerance in parameter units. Within one smooth visible surface two
@@ -503,6 +503,6 @@ class SilhouetteNode(NodeType):
         write_chains(stage, CHAINS_ROOT, chains)
         root = stage.GetPrimAtPath(CHAINS_ROOT) or stage.DefinePrim(CHAINS_ROOT, "Scope")
         write_periodic(root, periodic)
-        stage.GetRootLayer().Save()
+        save_layer(stage)
 
 

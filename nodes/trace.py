@@ -28,7 +28,7 @@ from scipy.sparse import csgraph
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.imageio import ImageReadError, read_image
-from celtex.nodes.node_io import new_layer_stage
+from celtex.nodes.node_io import new_layer_stage, save_layer
 
 __all__ = ["TraceNode", "TraceResult", "define_stroke", "read_strokes", "read_traces", "scissors_cost",
            "set_stroke_points", "trace_stroke"]
@@ -358,7 +358,7 @@ class TraceNode(NodeType):
             curve.CreateCurveVertexCountsAttr(Vt.IntArray([len(chain)]))
             curve.GetPrim().CreateAttribute(UNSNAPPED_ATTR, Sdf.ValueTypeNames.IntArray).Set(
                 Vt.IntArray(list(result.unsnapped_segments)))
-        stage.GetRootLayer().Save()
+        save_layer(stage)
 
 
 def read_traces(stage) -> dict[str, tuple[np.ndarray, bool]]:

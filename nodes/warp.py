@@ -42,7 +42,7 @@ from . import surface_distance
 from .camera import Camera
 from .curves import MarkerCurve
 from .mesh import TriMesh
-from .node_io import new_layer_stage, read_marker_layer, shot_camera, shot_mesh
+from .node_io import new_layer_stage, read_marker_layer, save_layer, shot_camera, shot_mesh
 from .surface_distance import SurfaceDistances
 from .surface_lift import lift_st
 
@@ -961,4 +961,4 @@ class WarpNode(NodeType):
         over = out.OverridePrim(p["model"])
         attr = over.CreateAttribute("points", Sdf.ValueTypeNames.Point3fArray)
         attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(local[:, :3], dtype=np.float32)), ctx.frame)
-        out.GetRootLayer().Save()
+        save_layer(out)
