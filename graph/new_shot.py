@@ -7,6 +7,13 @@ shot layer points every node's ``inputs:model``/``inputs:camera`` relationship a
 user's prims and sets the ``inputs:art``, ``inputs:texture`` and ``inputs:plate`` assets, so
 the graph itself stays the shared, upgradable layer. Nothing here knows a concrete node:
 the template is found through the registry and edited by parameter name.
+
+Both layers validate with USD's own validators (``pxr.UsdValidation``): each has a
+``defaultPrim``, an ``upAxis`` and a ``metersPerUnit`` (the shot layer the model layer's, the
+markers layer USD's fallbacks), and no value names a file USD cannot resolve. So a frame
+pattern is never stored as an asset: the drawings become one asset path per frame, time-sampled
+(usdview shows the frame's file, packaging and ``UsdUtils.ComputeAllDependencies`` find each
+one), and the output paths are strings (files celtex writes are not dependencies).
 """
 
 from __future__ import annotations
@@ -14,7 +21,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .frames import frame_path, parse_frames
+from .frames import frame_path, is_frame_numbered, parse_frames
+from .provenance import stamp_layer
 from .registry import registry
 from .shot import ShotError
 
@@ -38,7 +46,7 @@ def new_shot(shot_dir: Path, *, model: Path, camera: Path, art: str, texture: Pa
              plate: Path | None = None, resolution: tuple[int, int] | None = None,
              model_prim: str | None = None, camera_prim: str | None = None) -> Path:
     """Write a new shot folder; returns the shot layer's path."""
-    from pxr import Gf, Sdf, Usd
+    from pxr import Gf, Sdf, Usd, UsdGeom
 
     template = registry().standard_graph
     if template is None:
@@ -61,16 +69,20 @@ def new_shot(shot_dir: Path, *, model: Path, camera: Path, art: str, texture: Pa
     markers.SetInterpolationType(Usd.InterpolationTypeHeld)
     for scope in ("/Markers", "/Markers/Strokes", "/Markers/Pairs"):
         markers.DefinePrim(scope, "Scope")
+    stamp_layer(markers.GetRootLayer(), "Markers")
     markers.GetRootLayer().Save()
 
-    rel = lambda p: os.path.relpath(Path(p).resolve(), shot_dir)  # noqa: E731
+    rel = lambda p: _anchored(os.path.relpath(Path(p).resolve(), shot_dir))  # noqa: E731
     layer = Sdf.Layer.CreateNew(str(shot_dir / "shot.usda"))
     layer.subLayerPaths = ["./markers.usda", rel(model), rel(camera), str(template)]
     layer.startTimeCode, layer.endTimeCode = frame_list[0], frame_list[-1]
+    model_stage = Usd.Stage.Open(str(model))
+    stamp_layer(layer, "Shot", up_axis=UsdGeom.GetStageUpAxis(model_stage),
+                meters_per_unit=UsdGeom.GetStageMetersPerUnit(model_stage))
     stage = Usd.Stage.Open(layer)
     shot = stage.DefinePrim("/Shot", "CeltexShot")
     shot.CreateAttribute("resolution", Sdf.ValueTypeNames.Int2, variability=Sdf.VariabilityUniform).Set(Gf.Vec2i(*resolution))
-    art = os.path.relpath(os.path.abspath(art), shot_dir)
+    art = _anchored(os.path.relpath(os.path.abspath(art), shot_dir))
     assets = {"art": art, "texture": rel(texture), "plate": rel(plate) if plate else None}
     sources = {}
     for prim in (p for p in stage.Traverse() if p.HasAttribute("node:type")):
@@ -79,20 +91,33 @@ def new_shot(shot_dir: Path, *, model: Path, camera: Path, art: str, texture: Pa
                 prim.GetRelationship(f"inputs:{name}").SetTargets([target])
         node_type = registry().get(prim.GetAttribute("node:type").Get())
         for param in node_type.params if node_type else ():
-            if param.type == "asset" and assets.get(param.name):
-                prim.CreateAttribute(f"inputs:{param.name}", Sdf.ValueTypeNames.Asset).Set(assets[param.name])
+            value = assets.get(param.name) if param.type == "asset" else None
+            if value:
+                attr = prim.CreateAttribute(f"inputs:{param.name}", Sdf.ValueTypeNames.Asset)
+                # frame-numbered: one asset path per frame (USD resolves each; it cannot resolve ####)
+                for frame in frame_list if is_frame_numbered(value) else ():
+                    attr.Set(Sdf.AssetPath(frame_path(value, frame)), frame)
+                if not is_frame_numbered(value):
+                    attr.Set(value)
         for output in node_type.outputs if node_type else ():
             sources.setdefault(output.name, prim.GetPath().AppendProperty(f"outputs:{output.name}"))
     for name, output, path, sheet in OUTPUTS:
         if output not in sources:
             continue
         out = stage.DefinePrim(f"/Shot/{name}", "CeltexOutput")
-        out.CreateAttribute("path", Sdf.ValueTypeNames.Asset, variability=Sdf.VariabilityUniform).Set(path)
+        out.CreateAttribute("path", Sdf.ValueTypeNames.String, variability=Sdf.VariabilityUniform).Set(path)
         if sheet:
-            out.CreateAttribute("sheet", Sdf.ValueTypeNames.Asset, variability=Sdf.VariabilityUniform).Set(sheet)
+            out.CreateAttribute("sheet", Sdf.ValueTypeNames.String, variability=Sdf.VariabilityUniform).Set(sheet)
         out.CreateRelationship("source").SetTargets([sources[output]])
     layer.Save()
     return shot_dir / "shot.usda"
+
+
+def _anchored(relative: str) -> str:
+    """``./x`` for ``x``: an asset path anchored to its layer. A bare ``x`` is a search path
+    to USD's resolver, which packaging (``UsdUtils.CreateNewUsdzPackage``) remaps and then
+    fails to resolve."""
+    return relative if relative.startswith(("./", "../")) else "./" + relative
 
 
 def _image_size(first: Path) -> tuple[int, int]:

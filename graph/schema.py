@@ -27,13 +27,15 @@ SHOT_PRIMS = [
      "stage's startTimeCode and endTimeCode; CeltexOutput children say where terminal "
      "outputs are written.",
      ['uniform int2 resolution = (512, 512) (\n        doc = "Image size (width, height) in pixels of every 2-D curve and image in the shot."\n    )',
-      'uniform asset cacheDir (\n        doc = "Cache folder; relative to this layer. Default: .celtex/cache beside the shot layer."\n    )']),
+      'uniform string cacheDir (\n        doc = "Cache folder (a string: celtex writes it, USD tools must not resolve it); relative to the shot layer. Default: .celtex/cache beside the shot layer."\n    )']),
     ("CeltexOutput",
      "A terminal output: the node output named by `source` is also written to `path` "
-     "(#### or %04d replaced by the frame number).",
-     ['uniform asset path (\n        doc = "Frame-numbered output file, relative to the layer that authors it."\n    )',
+     "(#### or %04d replaced by the frame number). Paths are strings, not assets: they name "
+     "files celtex writes, not dependencies, so USD's dependency walk (packaging, validation) "
+     "must not try to resolve them.",
+     ['uniform string path (\n        doc = "Frame-numbered output file, e.g. render/shot.####.exr, relative to the folder of the layer that authors it."\n    )',
       'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )',
-      'uniform asset sheet (\n        doc = "Optional: an image stacking every frame\'s output top to bottom (a contact sheet), written after each render."\n    )']),
+      'uniform string sheet (\n        doc = "Optional: an image stacking every frame\'s output top to bottom (a contact sheet), written after each render."\n    )']),
 ]
 
 

@@ -154,9 +154,9 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
     if min(resolution) < 1:
         problems.append(f"{shot_prim.GetPath()}.resolution must be positive, got {resolution}")
     if cache_dir is None:
-        authored = shot_prim.GetAttribute("cacheDir").Get()
+        authored = to_python(shot_prim.GetAttribute("cacheDir").Get())  # a string (an asset in older shots)
         cache_dir = os.environ.get("CELTEX_CACHE") or (
-            os.path.join(path.parent, authored.path) if authored and authored.path else path.parent / ".celtex" / "cache")
+            os.path.join(path.parent, authored) if authored else path.parent / ".celtex" / "cache")
 
     nodes = {str(p.GetPath()): p for p in stage.Traverse() if p.HasAttribute("node:type")}
     resolved: dict[str, Node] = {}
@@ -181,7 +181,7 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
             continue
         targets = child.GetRelationship("source").GetTargets() if child.GetRelationship("source") else []
         out_attr = child.GetAttribute("path")
-        asset = out_attr.Get() if out_attr else None
+        out_path = to_python(out_attr.Get()) if out_attr else None  # a string (an asset in older shots)
         where = f"{child.GetPath()}"
         if len(targets) != 1 or not targets[0].IsPropertyPath() or not targets[0].name.startswith("outputs:"):
             problems.append(f"{where}.source must target one node output like </Graph/Composite.outputs:frame>")
@@ -191,15 +191,15 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
         if node is None or output not in {o.name for o in node.type.outputs}:
             problems.append(f"{where}.source: {targets[0]} is not an output of a node")
             continue
-        if not asset or not asset.path:
+        if not out_path:
             problems.append(f"{where}.path is empty")
             continue
         sheet_attr = child.GetAttribute("sheet")
-        sheet = sheet_attr.Get() if sheet_attr and sheet_attr.HasAuthoredValue() else None
+        sheet = to_python(sheet_attr.Get()) if sheet_attr and sheet_attr.HasAuthoredValue() else None
         outputs.append(ShotOutput(
             child.GetName(), node_path, output,
-            os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), asset.path),
-            os.path.join(authoring_layer_dir(sheet_attr, Usd.TimeCode.Default()), sheet.path) if sheet and sheet.path else None))
+            os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), out_path),
+            os.path.join(authoring_layer_dir(sheet_attr, Usd.TimeCode.Default()), sheet) if sheet else None))
     if problems:
         raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
     order = _topological_order(resolved)

@@ -178,7 +178,7 @@ class CompositeNode(NodeType):
         Input("ink", "exr", "the drawing's ink matte from scan"),
     )
     params = (
-        Param("plate", "asset", "", "background plate, frame-numbered or not; empty for none"),
+        Param("plate", "asset", "", "background plate: one file, or one per frame as time samples; empty for none"),
         Param("plate_colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the plate's colour space"),
         Param("flat", "bool", False, "paint the layers in flat_colour instead of their texture (ink-and-paint look)"),
         Param("flat_colour", "color3f", (0.8, 0.35, 0.1), "the flat paint colour, scene-linear"),

@@ -152,7 +152,7 @@ class ScanNode(NodeType):
     doc = "Turn a scanned line-art image into a premultiplied scene-linear ink matte (§3a)."
     frame_varying = False
     params = (
-        Param("art", "asset", "", "the scan, frame-numbered (art/####.png); any format OpenImageIO reads"),
+        Param("art", "asset", "", "the scan: one file per frame as time samples (celtex new writes them from art/####.png); any format OpenImageIO reads"),
         Param("colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the scan's colour space (an OCIO name or alias)"),
         Param("black_point", "float", 0.05, "lightness at and below which a pixel is all ink", range=(0.0, 1.0)),
         Param("white_point", "float", 0.7, "lightness at and above which a pixel is paper", range=(0.0, 1.0)),

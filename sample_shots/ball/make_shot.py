@@ -20,6 +20,7 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom
 from scipy.spatial import cKDTree
 
+from celtex.graph.provenance import stamp_layer
 from celtex.nodes.camera import define_usd_camera
 from celtex.nodes.imageio import write_png8
 from celtex.nodes.mesh import uv_sphere, write_usd_mesh
@@ -27,6 +28,8 @@ from celtex.nodes.trace import define_stroke, set_stroke_points
 from celtex.nodes.warp import define_pair
 
 HERE = Path(__file__).resolve().parent
+#: Every layer gets a defaultPrim, upAxis Y and metersPerUnit 0.01 (celtex.graph.provenance.stamp_layer),
+#: so that USD's validators accept it: centimetres, in which the cameras' lens values are millimetres.
 WIDTH, HEIGHT = 480, 320
 FRAMES = range(1, 13)
 RADIUS_PX = 42.0
@@ -149,11 +152,13 @@ def write_layers() -> None:
         translate.Set(Gf.Vec3d(*c), f)
         roll.Set(-np.degrees(c[0] / radius), f)  # rolling without slipping
     write_usd_mesh(model, "/Model/Mesh", uv_sphere(radius, 48, 24))
+    stamp_layer(model.GetRootLayer(), "Model")
     model.GetRootLayer().Save()
 
     camera = Usd.Stage.CreateNew(str(HERE / "camera.usda"))
     define_usd_camera(camera, "/Camera", focal_length_mm=FOCAL_MM, horizontal_aperture_mm=APERTURE_MM,
                       width=WIDTH, height=HEIGHT, translate=(0, 0, CAMERA_Z))
+    stamp_layer(camera.GetRootLayer(), "Camera")
     camera.GetRootLayer().Save()
 
     markers = Usd.Stage.CreateNew(str(HERE / "markers.usda"))
@@ -163,6 +168,7 @@ def write_layers() -> None:
     for f in FRAMES:
         set_stroke_points(stroke, f, rough_stroke(f))
     define_pair(markers, "/Markers/Pairs/outline", model="silhouette:0", drawing="/Markers/Strokes/outline")
+    stamp_layer(markers.GetRootLayer(), "Markers")
     markers.GetRootLayer().Save()
 
 

@@ -44,6 +44,8 @@ from celtex.nodes.camera import Camera, look_at_camera
 from celtex.nodes.mesh import TriMesh, grid_patch
 
 HERE = Path(__file__).resolve().parent
+#: Every layer gets a defaultPrim, upAxis Y and metersPerUnit 0.01 (celtex.graph.provenance.stamp_layer),
+#: so that USD's validators accept it: centimetres, in which the cameras' lens values are millimetres.
 WIDTH, HEIGHT = 480, 360
 FRAMES = range(1, 13)
 N_U, N_V = 12, 40
@@ -440,6 +442,7 @@ def write_layers() -> None:
     """model.usda (time-sampled points), camera.usda and markers.usda (strokes and pairs)."""
     from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
+    from celtex.graph.provenance import stamp_layer
     from celtex.nodes.mesh import write_usd_mesh
     from celtex.nodes.trace import define_stroke, set_stroke_points
     from celtex.nodes.warp import define_pair
@@ -454,6 +457,7 @@ def write_layers() -> None:
         p = model_mesh(f).source_points()
         points.Set(Vt.Vec3fArray.FromNumpy(p.astype(np.float32)), f)
         extent.Set(Vt.Vec3fArray.FromNumpy(np.stack([p.min(0), p.max(0)]).astype(np.float32)), f)
+    stamp_layer(model.GetRootLayer(), "Model")
     model.GetRootLayer().Save()
 
     camera_stage = Usd.Stage.CreateNew(str(HERE / "camera.usda"))
@@ -465,6 +469,7 @@ def write_layers() -> None:
     cam.CreateClippingRangeAttr(Gf.Vec2f(0.1, 100.0))
     c2w = np.linalg.inv(camera().world_to_camera)
     cam.AddTransformOp().Set(Gf.Matrix4d(c2w.T.tolist()))  # USD matrices act on row vectors
+    stamp_layer(camera_stage.GetRootLayer(), "Camera")
     camera_stage.GetRootLayer().Save()
 
     markers = Usd.Stage.CreateNew(str(HERE / "markers.usda"))
@@ -487,6 +492,7 @@ def write_layers() -> None:
             chosen, param_range = choice
             set_stroke_points(stroke, f, rough_stroke(f, stroke_path(f, feature_label, param_range), seed=k))
             selector.Set(chosen, f)
+    stamp_layer(markers.GetRootLayer(), "Markers")
     markers.GetRootLayer().Save()
 
 

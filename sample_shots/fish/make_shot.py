@@ -32,6 +32,7 @@ import numpy as np
 from pxr import Gf, Usd, UsdGeom
 from scipy.spatial import cKDTree
 
+from celtex.graph.provenance import stamp_layer
 from celtex.graph.registry import registry
 from celtex.nodes.camera import define_usd_camera
 from celtex.nodes.imageio import write_png8
@@ -40,6 +41,8 @@ from celtex.nodes.trace import define_stroke, set_stroke_points
 from celtex.nodes.warp import define_pair
 
 HERE = Path(__file__).resolve().parent
+#: Every layer gets a defaultPrim, upAxis Y and metersPerUnit 0.01 (celtex.graph.provenance.stamp_layer),
+#: so that USD's validators accept it: centimetres, in which the cameras' lens values are millimetres.
 WIDTH, HEIGHT = 480, 320
 FRAMES = range(1, 13)
 FOCAL_MM, APERTURE_MM, CAMERA_Z = 35.0, 36.0, 7.5
@@ -384,6 +387,7 @@ def write_model() -> None:
         eye.AddTranslateOp().Set(Gf.Vec3d(*position))
         eye.AddRotateYOp().Set(30.0)  # the pole (pupil), turned from +y to +z, looks forward and out
         eye.AddRotateXOp().Set(90.0)
+    stamp_layer(model.GetRootLayer(), "Fish")
     model.GetRootLayer().Save()
 
 
@@ -391,6 +395,7 @@ def write_camera() -> None:
     camera = Usd.Stage.CreateNew(str(HERE / "camera.usda"))
     define_usd_camera(camera, "/Camera", focal_length_mm=FOCAL_MM, horizontal_aperture_mm=APERTURE_MM,
                       width=WIDTH, height=HEIGHT, translate=(0, 0, CAMERA_Z))
+    stamp_layer(camera.GetRootLayer(), "Camera")
     camera.GetRootLayer().Save()
 
 
@@ -413,6 +418,7 @@ def write_markers(lines_per_frame: dict[int, dict]) -> None:
         for pair_name, model_marker, stroke in pairs[layer]:
             define_pair(markers, f"/Markers/Pairs/{layer}/{pair_name}", model=model_marker,
                         drawing=f"/Markers/Strokes/{stroke}")
+    stamp_layer(markers.GetRootLayer(), "Markers")
     markers.GetRootLayer().Save()
 
 
@@ -456,7 +462,8 @@ def write_graph() -> None:
     renders, uvs, markers = (", ".join(f"</Graph/{layer}/{node}.outputs:{output}>" for layer in LAYERS)
                              for node, output in (("Render", "beauty"), ("UvRender", "uv"), ("Ghostbust", "markers")))
     shared = [
-        _node("Scan", "scan", "asset inputs:art = @./art/####.png@\ntoken outputs:ink"),
+        _node("Scan", "scan", "asset inputs:art.timeSamples = {\n" + "".join(f"    {f}: @./art/{f:04d}.png@,\n" for f in FRAMES)
+              + "}\ntoken outputs:ink"),  # one file per frame: USD resolves each (it cannot resolve ####)
         _node("Trace", "trace", "token inputs:ink.connect = </Graph/Scan.outputs:ink>\n"
               "rel inputs:strokes = </Markers/Strokes>\ntoken outputs:traces"),
         _node("FitDrawing", "fit", "token inputs:chains.connect = </Graph/Trace.outputs:traces>\n"
@@ -475,7 +482,7 @@ def write_graph() -> None:
            "    separate layers that share one drawing; written by make_shot.py. The model prims are\n"
            "    under </Fish>, the camera at </Camera>, the strokes under </Markers/Strokes> and each\n"
            "    layer's marker pairs under </Markers/Pairs/<layer>>.")
-    text = (f'#usda 1.0\n(\n    doc = """{doc}"""\n)\n\ndef Scope "Graph"\n{{\n'
+    text = (f'#usda 1.0\n(\n    defaultPrim = "Graph"\n    doc = """{doc}"""\n    metersPerUnit = 0.01\n    upAxis = "Y"\n)\n\ndef Scope "Graph"\n{{\n'
             + "\n\n".join(shared[:3]) + "\n\n" + "\n\n".join(chains) + "\n\n" + "\n\n".join(shared[3:]) + "\n}\n")
     (HERE / "graph.usda").write_text(text)
 
