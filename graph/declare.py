@@ -2,7 +2,8 @@
 
 A node type is a class deriving from :class:`NodeType` that declares, as class attributes,
 its wired ``inputs`` (:class:`Input`), its ``params`` (:class:`Param`), its ``outputs``
-(:class:`Output`), whether it is ``frame_varying``, and a ``version``. From that single
+(:class:`Output`), what it reads from outside the shot (``environment``, :class:`Environment`),
+whether it is ``frame_varying``, and a ``version``. From that single
 declaration celtex derives the USD codeless schema (``celtex schema``), the validation of
 a shot's parameters, the ``celtex nodes`` listing, and the cache key (Gaffer's habit: the
 hash appends exactly what compute reads, so dependencies can never go stale).
@@ -14,6 +15,7 @@ of the upstream files on its wires, and a path to write each output to.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
@@ -90,6 +92,17 @@ class Output:
         return FILE_KINDS[self.kind]
 
 
+@dataclass(frozen=True)
+class Environment:
+    """Something compute reads from outside the shot, such as the OCIO config ``$OCIO`` names:
+    ``identity()`` is hashed into the key of every node that declares it, so a change there
+    recomputes them (and only them)."""
+
+    name: str
+    identity: Callable[[], str]
+    doc: str
+
+
 class ComputeContext(Protocol):
     """What a node's ``compute`` sees (implemented by the engine)."""
 
@@ -118,6 +131,7 @@ class NodeType:
     inputs: ClassVar[tuple[Input, ...]] = ()
     params: ClassVar[tuple[Param, ...]] = ()
     outputs: ClassVar[tuple[Output, ...]] = ()
+    environment: ClassVar[tuple[Environment, ...]] = ()
     frame_varying: ClassVar[bool] = False
 
     def compute(self, ctx: ComputeContext) -> None:
@@ -168,4 +182,6 @@ def describe(t: type[NodeType]) -> str:
         out.append(f"  param  {p.name:<18} {', '.join(bits)}: {p.doc}")
     for o in t.outputs:
         out.append(f"  output {o.name:<18} {o.kind}: {o.doc}")
+    for e in t.environment:
+        out.append(f"  reads  {e.name:<18} {e.doc}")
     return "\n".join(out)

@@ -50,6 +50,9 @@ def explain_change(before: dict | None, after: dict) -> str:
     for name in sorted(set(before.get("inputs", {})) | set(after["inputs"])):
         if before.get("inputs", {}).get(name) != after["inputs"].get(name):
             reasons.append(f"upstream of inputs:{name} changed")
+    for name in sorted(set(before.get("environment", {})) | set(after.get("environment", {}))):
+        if before.get("environment", {}).get(name) != after.get("environment", {}).get(name):
+            reasons.append(f"{name} changed")
     if before.get("frame") != after.get("frame"):
         reasons.append("frame")
     return ", ".join(reasons) or "ingredients changed"

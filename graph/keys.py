@@ -3,7 +3,9 @@
 A node's key for a frame is the SHA-256 of its type and version, celtex's file format version
 (every output file carries it: provenance.py), its parameters resolved at
 that frame, the keys of its upstream outputs, the content digests of the external files it
-reads, and the digests of the USD prims it reads (their attribute values at the frame). Not
+reads, the digests of the USD prims it reads (their attribute values at the frame), and the
+identity of what it declares it reads from outside the shot (``environment``: the OCIO
+config, for the nodes that convert colour). Not
 its name or prim path, so identical nodes share an entry, and not the frame, unless the
 type is frame-varying: a node whose inputs do not vary in time has one key for the shot.
 """
@@ -82,4 +84,6 @@ def node_ingredients(shot, node, frame: float, upstream: dict[str, list[str]], d
             hashed[p.name] = value
     ingredients = {"type": node.type.name, "version": node.type.version, "format": FORMAT, "params": hashed,
                    "inputs": upstream, "frame": frame if node.type.frame_varying else None}
+    if node.type.environment:  # what it reads from outside the shot (declare.Environment)
+        ingredients["environment"] = {e.name: e.identity() for e in node.type.environment}
     return ingredients, params

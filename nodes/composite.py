@@ -23,7 +23,7 @@ import numpy as np
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
-from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, to_display, to_scene_linear
+from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, OCIO_CONFIG, to_display, to_scene_linear
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr, write_png8
 
 __all__ = ["CompositeNode", "composite_frame", "over", "preview"]
@@ -173,6 +173,7 @@ class CompositeNode(NodeType):
     name = "composite"
     version = 1
     doc = "Composite the plate, the rendered layers (nearer over farther) and the ink on top (§3f, §7)."
+    environment = (OCIO_CONFIG,)
     inputs = (
         Input("layers", "exr", "rendered layers (R, G, B, A premultiplied, Z depth)", optional=True, multiple=True),
         Input("ink", "exr", "the drawing's ink matte from scan"),

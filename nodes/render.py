@@ -24,7 +24,7 @@ import numpy as np
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.camera import Camera
-from celtex.nodes.colour import to_scene_linear
+from celtex.nodes.colour import OCIO_CONFIG, to_scene_linear
 from celtex.nodes.gl import camera_space_points, check_target_size, gl_context, owned, projection_uniform, read_attachment
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr
 from celtex.nodes.mesh import TriMesh
@@ -246,6 +246,7 @@ class RenderNode(NodeType):
     name = "render"
     version = 1
     doc = "Render the warped model with its texture (and matte), z-buffered and supersampled (§3e, §7)."
+    environment = (OCIO_CONFIG,)
     inputs = (Input("mesh", "usd", "the warped mesh layer from warp (an over of the model's points)"),)
     params = (
         Param("model", "prim", None, "the UsdGeom.Mesh the warp moved"),

@@ -15,7 +15,7 @@ from scipy import ndimage
 
 from celtex.graph.declare import NodeType, Output, Param
 from celtex.graph.errors import BadInput
-from celtex.nodes.colour import to_scene_linear
+from celtex.nodes.colour import OCIO_CONFIG, to_scene_linear
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr
 
 __all__ = ["ACESCG_LUMINANCE", "ScanNode", "ink_matte", "lightness"]
@@ -151,6 +151,7 @@ class ScanNode(NodeType):
     version = 1
     doc = "Turn a scanned line-art image into a premultiplied scene-linear ink matte (§3a)."
     frame_varying = False
+    environment = (OCIO_CONFIG,)
     params = (
         Param("art", "asset", "", "the scan: one file per frame as time samples (celtex new writes them from art/####.png); any format OpenImageIO reads"),
         Param("colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the scan's colour space (an OCIO name or alias)"),

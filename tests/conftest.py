@@ -17,6 +17,8 @@ def testdata() -> Path:
         pytest.skip(f"real test material not found at {TESTDATA} (it lives beside the project, in shared/testdata)")
     return TESTDATA
 
+# Colours are checked against the pinned built-in OCIO config, whatever $OCIO the machine sets.
+os.environ.pop("OCIO", None)
 # The engine's tests use toy node types from tests/toy_nodes.py, registered the way a
 # studio's plugin module would be; subprocesses inherit this environment.
 TESTS_DIR = Path(__file__).resolve().parent

@@ -1,10 +1,13 @@
 """Colour: the pinned OCIO config against the sRGB and ACEScg definitions."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from celtex.nodes.colour import (
-    CONFIG_NAME, DEFAULT_DISPLAY, DEFAULT_VIEW, ColourError, config, to_display, to_scene_linear, views,
+    CONFIG_NAME, DEFAULT_DISPLAY, DEFAULT_VIEW, ColourError, config, config_identity, to_display, to_scene_linear,
+    views,
 )
 
 
@@ -74,3 +77,61 @@ def test_unknown_names_list_what_exists() -> None:
         to_display(np.zeros((1, 3)), view="Filmic")
     with pytest.raises(ColourError, match="shape"):
         to_display(np.zeros((4, 2)))
+
+
+def _studio_config_with_a_lut(folder, gain: float):
+    """A config file: the pinned one plus ``lut_space``, a 1-D LUT scaling by ``gain`` into the
+    reference (ACES2065-1), the LUT in ``luts/`` beside it."""
+    import PyOpenColorIO as ocio
+
+    cfg = ocio.Config.CreateFromFile(f"ocio://{CONFIG_NAME}")
+    cfg.setSearchPath("luts")
+    space = ocio.ColorSpace(name="lut_space")
+    space.setTransform(ocio.FileTransform(src="gain.spi1d"), ocio.COLORSPACE_DIR_TO_REFERENCE)
+    cfg.addColorSpace(space)
+    (folder / "luts").mkdir(exist_ok=True)
+    (folder / "luts" / "gain.spi1d").write_text(f"Version 1\nFrom 0.0 1.0\nLength 2\nComponents 1\n{{\n0.0\n{gain}\n}}\n")
+    (folder / "config.ocio").write_text(cfg.serialize())
+    return folder / "config.ocio"
+
+
+def test_ocio_environment_variable_names_the_config_used(tmp_path, monkeypatch) -> None:
+    pinned = config_identity()
+    with pytest.raises(ColourError, match="unknown colour space 'lut_space'"):
+        to_scene_linear(np.zeros((1, 3)), "lut_space")
+    monkeypatch.setenv("OCIO", str(_studio_config_with_a_lut(tmp_path, 2.0)))
+    grey = to_scene_linear(np.full((1, 3), 0.25, np.float32), "lut_space")
+    np.testing.assert_allclose(grey, 0.5, atol=1e-4)  # LUT x2, then AP0 -> AP1 keeps a neutral: measured 0.5
+    studio = config_identity()
+    assert studio != pinned
+    monkeypatch.setenv("OCIO", str(tmp_path / "missing.ocio"))
+    with pytest.raises(ColourError, match=r"cannot load the OCIO config \$OCIO=.*missing.ocio"):
+        to_scene_linear(np.zeros((1, 3)), "ACEScg")
+    assert config_identity() not in (pinned, studio)  # planning goes on; the colour nodes fail saying why
+    monkeypatch.delenv("OCIO")
+    assert config_identity() == pinned and config().getColorSpace("lut_space") is None  # back to the built-in
+
+
+def test_config_identity_follows_the_luts_content_not_the_configs_place(tmp_path, monkeypatch) -> None:
+    identities = {}
+    for name, gain in (("a", 2.0), ("b", 2.0), ("c", 3.0)):
+        (tmp_path / name).mkdir()
+        monkeypatch.setenv("OCIO", str(_studio_config_with_a_lut(tmp_path / name, gain)))
+        identities[name] = config_identity()
+    assert identities["a"] == identities["b"]  # another folder, same files: same keys on every machine
+    assert identities["c"] != identities["a"]  # the LUT says something else
+
+
+def test_ocio_changes_the_keys_of_the_nodes_that_convert_colour_and_only_theirs(tmp_path, monkeypatch) -> None:
+    from celtex.graph.cache import Cache
+    from celtex.graph.evaluate import make_plan
+    from celtex.graph.shot import load_shot
+
+    shot = load_shot(Path(__file__).resolve().parent.parent / "sample_shots" / "ball" / "shot.usda")
+    cache = Cache(tmp_path / "cache")
+    before = make_plan(shot, [1], cache).keys[1]
+    monkeypatch.setenv("OCIO", "ocio://cg-config-v2.2.0_aces-v1.3_ocio-v2.4")  # another built-in
+    after = make_plan(shot, [1], cache).keys[1]
+    changed = {path.rsplit("/", 1)[-1] for path in before if before[path] != after[path]}
+    # the colour converters, and what is downstream of them
+    assert changed == {"Scan", "Trace", "FitDrawing", "Warp", "Render", "Composite", "ContactRow"}
