@@ -105,11 +105,20 @@ def cmd_nodes(args) -> int:
 
 
 def cmd_schema(args) -> int:
-    from .schema import builtin_node_types, generate
+    from celtex.schemas import SCHEMA_DIR
+
+    from .schema import builtin_node_types, generate, update_contracts
 
     usda, plug = generate(builtin_node_types())
     out = Path(args.out)
     targets = {out / "generatedSchema.usda": usda, out / "plugInfo.json": plug}
+    prose = out / "files" if (out / "files").is_dir() else SCHEMA_DIR / "files"  # the hand-written parts
+    try:
+        contracts = update_contracts({p.name: p.read_text() for p in sorted(prose.glob("*.md"))}, builtin_node_types())
+    except ValueError as exc:
+        print(f"celtex: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    targets.update({out / "files" / name: text for name, text in contracts.items()})
     if args.check:
         stale = [str(p) for p, text in targets.items() if not p.exists() or p.read_text() != text]
         if stale:
@@ -117,9 +126,15 @@ def cmd_schema(args) -> int:
             return EXIT_NODE_FAILED
         print("schema up to date")
         return EXIT_OK
+    written = 0
     for path, text in targets.items():
-        path.write_text(text)
-        print(f"wrote {path}")
+        if not path.exists() or path.read_text() != text:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+            print(f"wrote {path}")
+            written += 1
+    if not written:
+        print("schema up to date")
     return EXIT_OK
 
 
@@ -252,7 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera-prim", help="the camera prim (default: the first Camera in the camera layer)")
     p.set_defaults(func=cmd_new)
     sub.add_parser("nodes", help="list every node type with its parameters").set_defaults(func=cmd_nodes)
-    p = sub.add_parser("schema", help="generate the USD codeless schema from the node declarations")
+    p = sub.add_parser("schema", help="generate the USD codeless schema and the file contracts' tables "
+                       "(schemas/files/*.md) from the node declarations")
     from celtex.schemas import SCHEMA_DIR
     p.add_argument("--out", default=str(SCHEMA_DIR), help="folder to write (default: the installed schemas/)")
     p.add_argument("--check", action="store_true", help="only check the files are up to date")

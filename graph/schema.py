@@ -1,4 +1,4 @@
-"""The USD codeless schema, generated from the node declarations, and its registration.
+"""The USD codeless schema and the file contracts' tables, generated from the node declarations.
 
 usd-core ships no ``usdGenSchema``, so ``celtex schema`` writes ``schemas/plugInfo.json``
 and ``schemas/generatedSchema.usda`` itself: one concrete typed schema per node type
@@ -6,11 +6,18 @@ and ``schemas/generatedSchema.usda`` itself: one concrete typed schema per node 
 prims ``CeltexShot`` and ``CeltexOutput``. The plugin must be registered before anything
 first touches USD's schema registry — later registration is silently ignored — so
 ``celtex.graph`` registers it on import and checks that the definitions are found.
+
+The file contracts in ``schemas/files/*.md`` are prose written by hand around one generated
+part per node type, between ``<!-- celtex schema: NAME ... -->`` and
+``<!-- celtex schema: end NAME -->``: the node's inputs, parameters (type, default, range or
+choices, whether animatable, doc) and outputs, from the same declaration, so the tables cannot
+drift from the code; ``celtex schema --check`` fails when they have.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import warnings
 from collections.abc import Iterable
 
@@ -130,3 +137,84 @@ def register_schema_plugin() -> None:
         warnings.warn(
             "celtex's USD schema is not registered: USD's schema registry was used before "
             "celtex.graph was imported. Import celtex.graph first.", RuntimeWarning, stacklevel=2)
+
+
+# ----------------------------------------------------------------- the file contracts (.md)
+
+#: The generated part of a file contract, between these two lines of its Markdown.
+BEGIN = "<!-- celtex schema: {name} (generated from the node declaration by `celtex schema`: edit the declaration, not this) -->"
+END = "<!-- celtex schema: end {name} -->"
+_BLOCK = re.compile(r"^<!-- celtex schema: (?!end )(\S+) .*?-->\n(.*?)^<!-- celtex schema: end (\S+) -->$", re.M | re.S)
+
+
+def _cell(text: str) -> str:
+    return " ".join(str(text).split()).replace("|", "\\|")
+
+
+def _default_of(param: Param) -> str:
+    if param.type == "prim":
+        return "required" if param.default is None else f"`<{param.default}>`"
+    value = usda_literal(param)
+    return "none" if value is None or value in ('""', "@@") else f"`{value}`"
+
+
+def _range_of(param: Param) -> str:
+    if param.choices:
+        return " \\| ".join(f"`{c}`" for c in param.choices)
+    if not param.range:
+        return ""
+    lo, hi = param.range
+    if lo is not None and hi is not None:
+        return f"[{lo:g}, {hi:g}]"
+    return f"≥ {lo:g}" if lo is not None else f"≤ {hi:g}"
+
+
+def interface_markdown(t: type[NodeType]) -> str:
+    """The generated part of node type ``t``'s file contract: its inputs, parameters, outputs
+    and what it reads from outside the shot, as Markdown tables (without the marker lines)."""
+    out = [f"### `{t.name}` node, version {t.version}: USD type `{t.schema_name()}`"
+           + (", frame-varying" if t.frame_varying else ""), ""]
+    if t.doc:
+        out += [_cell(t.doc), ""]
+    if t.inputs:
+        out += ["| input | file kind | connections | meaning |", "|---|---|---|---|"]
+        out += [f"| `inputs:{i.name}` | {i.kind} | {'several, in order' if i.multiple else 'one'}"
+                f"{', optional' if i.optional else ''} | {_cell(i.doc)} |" for i in t.inputs]
+        out.append("")
+    if t.params:
+        out += ["| parameter | type | default | range or choices | animatable | meaning |", "|---|---|---|---|---|---|"]
+        out += [f"| `inputs:{p.name}` | {'`rel`' if p.type == 'prim' else f'`{p.type}`'} | {_default_of(p)} | "
+                f"{_range_of(p)} | {'yes' if p.animatable else 'no'} | {_cell(p.doc)} |" for p in t.params]
+        out.append("")
+    out += ["| output | file kind | meaning |", "|---|---|---|"]
+    out += [f"| `outputs:{o.name}` | {o.kind} ({o.extension}) | {_cell(o.doc)} |" for o in t.outputs]
+    if t.environment:
+        out += ["", "Reads from outside the shot (in its cache key): "
+                + "; ".join(f"`{e.name}`, {_cell(e.doc)}" for e in t.environment) + "."]
+    return "\n".join(out) + "\n"
+
+
+def update_contracts(texts: dict[str, str], node_types: Iterable[type[NodeType]]) -> dict[str, str]:
+    """The file contracts (``{file name: Markdown}``) with every generated part rewritten from
+    the declarations. Raises ValueError when a part names no known node type, a node type has
+    no part in any file, or one has two."""
+    types = {t.name: t for t in node_types}
+    seen: dict[str, str] = {}
+    updated = {}
+    for name, text in texts.items():
+        def rewrite(m: re.Match) -> str:
+            node, end = m.group(1), m.group(3)
+            if node != end:
+                raise ValueError(f"{name}: the generated part of {node!r} ends with that of {end!r}")
+            if node not in types:
+                raise ValueError(f"{name}: a generated part names {node!r}, which is no node type ({', '.join(sorted(types))})")
+            if node in seen:
+                raise ValueError(f"{name}: {node!r} already has its generated part in {seen[node]}")
+            seen[node] = name
+            return BEGIN.format(name=node) + "\n" + interface_markdown(types[node]) + END.format(name=node)
+        updated[name] = _BLOCK.sub(rewrite, text)
+    missing = sorted(set(types) - set(seen))
+    if missing:
+        raise ValueError(f"no file contract has a generated part for {', '.join(missing)}: put the lines "
+                         "'<!-- celtex schema: NAME -->' and '<!-- celtex schema: end NAME -->' in its .md")
+    return updated

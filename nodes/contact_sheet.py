@@ -14,6 +14,7 @@ import numpy as np
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
+from celtex.nodes.colour import OCIO_CONFIG
 from celtex.nodes.composite import over, preview
 from celtex.nodes.imageio import ImageReadError, read_image, write_png8
 from celtex.nodes.node_io import read_marker_layer, read_passes
@@ -94,7 +95,8 @@ class ContactRowNode(NodeType):
         Input("frame", "exr", "the composited frame"),
     )
     params = (Param("scale", "float", 1.0, "panel size relative to the shot's resolution", range=(0.1, 1.0)),)
-    outputs = (Output("row", "png", "the row: four panels side by side"),)
+    outputs = (Output("row", "png", "the row: four panels side by side (schemas/files/contact_row.md)"),)
+    environment = (OCIO_CONFIG,)  # the panels are previews through the OCIO display
 
     def compute(self, ctx) -> None:
         try:

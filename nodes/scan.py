@@ -159,7 +159,7 @@ class ScanNode(NodeType):
         Param("white_point", "float", 0.7, "lightness at and above which a pixel is paper", range=(0.0, 1.0)),
         Param("invert", "bool", False, "light lines on a dark ground"),
         Param("remove_paper_colour", "bool", False, "measure ink as distance from paper_colour instead of darkness"),
-        Param("paper_colour", "color3f", (1.0, 1.0, 1.0), "the paper's colour (scene-linear) to remove"),
+        Param("paper_colour", "color3f", (1.0, 1.0, 1.0), "the paper's colour to remove, RGB in the scan's colour space"),
         Param("min_speck_area", "float", 4.0, "remove ink specks smaller than this many pixels", range=(0.0, None)),
     )
     outputs = (Output("ink", "exr", "R, G, B premultiplied ink colour and A ink coverage, ACEScg (schemas/files/scan.md)"),)

@@ -1,12 +1,14 @@
 """The USD codeless schema: generated from the declarations, committed, and registered."""
 
 import json
+import shutil
 
 import numpy as np
 
 from pxr import Usd
 
-from celtex.graph.schema import builtin_node_types, generate
+from celtex.graph.cli import main
+from celtex.graph.schema import builtin_node_types, generate, update_contracts
 from celtex.schemas import SCHEMA_DIR
 
 
@@ -49,3 +51,49 @@ def test_every_builtin_parameter_default_is_in_the_schema():
                 assert list(value) == list(expected), (t.name, p.name)
             else:
                 assert value == expected, (t.name, p.name)
+
+
+def test_committed_file_contracts_match_the_declarations():
+    files = {p.name: p.read_text() for p in sorted((SCHEMA_DIR / "files").glob("*.md"))}
+    assert update_contracts(files, builtin_node_types()) == files, "run `celtex schema`"
+
+
+def test_every_parameter_of_every_node_is_in_its_file_contract():
+    text = "\n".join(p.read_text() for p in (SCHEMA_DIR / "files").glob("*.md"))
+    for t in builtin_node_types():
+        for name in [p.name for p in t.params] + [i.name for i in t.inputs]:
+            assert f"| `inputs:{name}` |" in text, (t.name, name)
+        for o in t.outputs:
+            assert f"| `outputs:{o.name}` |" in text, (t.name, o.name)
+
+
+def _schema_copy(tmp_path):
+    copy = tmp_path / "schemas"
+    shutil.copytree(SCHEMA_DIR, copy, ignore=shutil.ignore_patterns("__pycache__", "*.py"))
+    return copy
+
+
+def test_schema_check_fails_when_a_contract_table_drifts_and_schema_rewrites_only_the_table(tmp_path, capsys):
+    copy = _schema_copy(tmp_path)
+    warp = copy / "files" / "warp.md"
+    text = warp.read_text()
+    drifted = text.replace("| `inputs:f` | `float` | `2.5` |", "| `inputs:f` | `float` | `3.0` |", 1)
+    drifted = drifted.replace("## Parameters\n", "## Parameters\n\nA hand-written line stays.\n", 1)
+    assert drifted.count("hand-written") == 1 and "`3.0`" in drifted
+    warp.write_text(drifted)
+    assert main(["schema", "--check", "--out", str(copy)]) == 1
+    assert "warp.md" in capsys.readouterr().err
+    assert main(["schema", "--out", str(copy)]) == 0
+    fixed = warp.read_text()
+    assert fixed == text.replace("## Parameters\n", "## Parameters\n\nA hand-written line stays.\n", 1)
+    assert main(["schema", "--check", "--out", str(copy)]) == 0
+
+
+def test_a_node_without_a_generated_part_in_any_contract_is_refused(tmp_path, capsys):
+    copy = _schema_copy(tmp_path)
+    warp = copy / "files" / "warp.md"
+    text = warp.read_text()
+    start, end = text.index("<!-- celtex schema: warp"), text.index("<!-- celtex schema: end warp -->")
+    warp.write_text(text[:start] + text[end + len("<!-- celtex schema: end warp -->"):])
+    assert main(["schema", "--check", "--out", str(copy)]) == 2
+    assert "no file contract has a generated part for warp" in capsys.readouterr().err
