@@ -15,7 +15,7 @@ from scipy import ndimage
 
 from celtex.graph.declare import NodeType, Output, Param
 from celtex.graph.errors import BadInput
-from celtex.nodes.colour import to_scene_linear
+from celtex.nodes.colour import OCIO_CONFIG, to_scene_linear
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr
 
 __all__ = ["ACESCG_LUMINANCE", "ScanNode", "ink_matte", "lightness"]
@@ -151,14 +151,15 @@ class ScanNode(NodeType):
     version = 1
     doc = "Turn a scanned line-art image into a premultiplied scene-linear ink matte (§3a)."
     frame_varying = False
+    environment = (OCIO_CONFIG,)
     params = (
-        Param("art", "asset", "", "the scan, frame-numbered (art/####.png); any format OpenImageIO reads"),
+        Param("art", "asset", "", "the scan: one file per frame as time samples (celtex new writes them from art/####.png); any format OpenImageIO reads"),
         Param("colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the scan's colour space (an OCIO name or alias)"),
         Param("black_point", "float", 0.05, "lightness at and below which a pixel is all ink", range=(0.0, 1.0)),
         Param("white_point", "float", 0.7, "lightness at and above which a pixel is paper", range=(0.0, 1.0)),
         Param("invert", "bool", False, "light lines on a dark ground"),
         Param("remove_paper_colour", "bool", False, "measure ink as distance from paper_colour instead of darkness"),
-        Param("paper_colour", "color3f", (1.0, 1.0, 1.0), "the paper's colour (scene-linear) to remove"),
+        Param("paper_colour", "color3f", (1.0, 1.0, 1.0), "the paper's colour to remove, RGB in the scan's colour space"),
         Param("min_speck_area", "float", 4.0, "remove ink specks smaller than this many pixels", range=(0.0, None)),
     )
     outputs = (Output("ink", "exr", "R, G, B premultiplied ink colour and A ink coverage, ACEScg (schemas/files/scan.md)"),)

@@ -17,6 +17,8 @@ def testdata() -> Path:
         pytest.skip(f"real test material not found at {TESTDATA} (it lives beside the project, in shared/testdata)")
     return TESTDATA
 
+# Colours are checked against the pinned built-in OCIO config, whatever $OCIO the machine sets.
+os.environ.pop("OCIO", None)
 # The engine's tests use toy node types from tests/toy_nodes.py, registered the way a
 # studio's plugin module would be; subprocesses inherit this environment.
 TESTS_DIR = Path(__file__).resolve().parent
@@ -25,8 +27,9 @@ os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(TESTS_DIR), os.envi
 if str(TESTS_DIR) not in sys.path:
     sys.path.insert(0, str(TESTS_DIR))
 
-# celtex registers its USD schema when it first loads a shot; tests that define celtex prims
-# before loading any shot need it registered first, as a host application would at startup.
-from celtex.graph.schema import register_schema_plugin  # noqa: E402
+# celtex registers its USD schema and its layers' search path when it first loads a shot;
+# tests that define celtex prims or open a shot's stage with USD directly need both first, as
+# a host application would do at startup.
+from celtex.graph.shot import prepare_usd  # noqa: E402
 
-register_schema_plugin()
+prepare_usd()
