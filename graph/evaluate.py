@@ -142,15 +142,18 @@ def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
     return Outcome(task.key, task.node, task.frame, "computed", time.perf_counter() - start, ctx.messages)
 
 
-def evaluate_frame(shot: Shot, frame: int, cache: Cache) -> list[Outcome]:
-    """One frame, in this process: plan it, then pull every task upstream-first."""
-    plan = make_plan(shot, [frame], cache)
-    if plan.failures:
-        raise plan.failures[0]
-    outcomes: dict[str, Outcome] = {}
-    for task in plan.tasks.values():
+def run_serial(shot: Shot, tasks: list[Task], cache: Cache, on_outcome=None,
+               upstream: dict[str, Outcome] | None = None) -> dict[str, Outcome]:
+    """Run ``tasks`` (upstream first) in order in this process; a task whose upstream failed
+    is skipped. ``upstream`` holds outcomes of tasks run elsewhere; ``on_outcome(outcome)``
+    sees each outcome as it comes (a progress bar)."""
+    outcomes: dict[str, Outcome] = dict(upstream or {})
+    for task in tasks:
         if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
-            outcomes[task.key] = Outcome(task.key, task.node, frame, "skipped")
+            outcome = Outcome(task.key, task.node, task.frame, "skipped")
         else:
-            outcomes[task.key] = run_task(shot, task, cache)
-    return list(outcomes.values())
+            outcome = run_task(shot, task, cache)
+        outcomes[task.key] = outcome
+        if on_outcome is not None:
+            on_outcome(outcome)
+    return {task.key: outcomes[task.key] for task in tasks}

@@ -21,7 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import Cache
-from .evaluate import Outcome, Plan, Task, make_plan, run_task
+from .evaluate import Outcome, Plan, Task, make_plan, run_serial, run_task
+from .farm import run_dask
 from .history import History, explain_change
 from .shot import Shot, load_shot
 
@@ -74,20 +75,6 @@ class Progress:
         self.stream.flush()
 
 
-def run_serial(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress,
-               upstream: dict[str, Outcome] | None = None) -> dict[str, Outcome]:
-    """Run ``tasks`` in order in this process; ``upstream`` holds outcomes of tasks run elsewhere."""
-    outcomes: dict[str, Outcome] = dict(upstream or {})
-    for task in tasks:
-        if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
-            outcome = Outcome(task.key, task.node, task.frame, "skipped")
-        else:
-            outcome = run_task(shot, task, cache)
-        outcomes[task.key] = outcome
-        progress.update(outcome)
-    return {task.key: outcomes[task.key] for task in tasks}
-
-
 _WORKER: dict = {}
 
 
@@ -104,7 +91,7 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
     """Run tasks in ``workers`` spawned processes, each as soon as its dependencies are done
     (no processes are started when every task is in the cache already)."""
     if all(cache.lookup(t.node_type, t.key) is not None for t in tasks):
-        return run_serial(shot, tasks, cache, progress)
+        return run_serial(shot, tasks, cache, progress.update)
     outcomes: dict[str, Outcome] = {}
     pending = {t.key: t for t in tasks}
     context = multiprocessing.get_context("spawn")  # no fork: USD and GL state stay per process
@@ -207,11 +194,9 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
     bar = Progress(len(tasks), enabled=progress)
     start = time.perf_counter()
     if scheduler is not None:
-        from .farm import run_dask
-
         outcomes = run_dask(shot, plan, cache, bar, scheduler=scheduler, workers=workers, batch=batch, retries=retries)
     elif (workers or 1) <= 1:
-        outcomes = run_serial(shot, tasks, cache, bar)
+        outcomes = run_serial(shot, tasks, cache, bar.update)
     else:
         outcomes = run_pool(shot, tasks, cache, bar, workers)
     report = RunReport(outcomes, plan)

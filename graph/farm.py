@@ -5,7 +5,7 @@ DESIGN.md, "The engine contract", Executors. Each unit of work is a Dask task: o
 batch's frame-specific tasks in order, while every task shared by several batches (a
 frame-invariant stage) is a unit of its own, run once. Units depend on the units holding their
 upstream keys, so the scheduler releases a unit as soon as its inputs are committed. A unit
-runs :func:`celtex.graph.execute.run_serial` — the same per-frame evaluation as
+runs :func:`celtex.graph.evaluate.run_serial` — the same per-frame evaluation as
 ``celtex frame`` — in a worker process that loaded the shot once, and returns
 :class:`~celtex.graph.evaluate.Outcome` records (keys and statuses, never arrays); the files
 go through the shared write-once cache, so a unit run twice, by a retry or by two clients at
@@ -33,7 +33,7 @@ from pathlib import Path
 
 from .cache import Cache
 from .errors import MissingExtra, NodeFailure
-from .evaluate import Outcome, Plan, Task
+from .evaluate import Outcome, Plan, Task, run_serial
 from .shot import Shot, load_shot
 
 #: ``--scheduler`` value that starts a local cluster for the run.
@@ -102,12 +102,10 @@ def _loaded(shot_path: str, cache_dir: str, run: str) -> tuple[Shot, Cache]:
 
 def run_unit(shot_path: str, cache_dir: str, run: str, tasks: list[Task], *upstream: list[Outcome]) -> list[Outcome]:
     """The Dask task: run ``tasks`` in order, given the outcomes of the units they read from."""
-    from .execute import Progress, run_serial
-
     known = {o.key: o for outcomes in upstream for o in outcomes}
     with _LOCK:
         shot, cache = _loaded(shot_path, cache_dir, run)
-        done = run_serial(shot, tasks, cache, Progress(len(tasks), enabled=False), upstream=known)
+        done = run_serial(shot, tasks, cache, upstream=known)
     return list(done.values())
 
 
