@@ -4,8 +4,14 @@ A node type is a class deriving from :class:`NodeType` that declares, as class a
 its wired ``inputs`` (:class:`Input`), its ``params`` (:class:`Param`), its ``outputs``
 (:class:`Output`), whether it is ``frame_varying``, and a ``version``. From that single
 declaration celtex derives the USD codeless schema (``celtex schema``), the validation of
-a shot's parameters, the ``celtex nodes`` listing, and the cache key (Gaffer's habit: the
-hash appends exactly what compute reads, so dependencies can never go stale).
+a shot's parameters and wires, the ``celtex nodes`` listing, and the cache key (Gaffer's
+habit: the hash appends exactly what compute reads, so dependencies can never go stale).
+
+Every output says what it carries with a :class:`WireKind` (ink, chains, markers, ...: what
+the file means, and its file format), and every input the kinds it takes; a wire between
+kinds that do not match is an invalid shot, found when it is loaded. Two outputs of the same
+file format are not interchangeable (a silhouette's pixel chains are no warped mesh, though
+both are USD layers), so the kind, not the format, decides.
 
 ``compute(ctx)`` receives a :class:`ComputeContext`: resolved parameter values, the paths
 of the upstream files on its wires, and a path to write each output to.
@@ -14,7 +20,7 @@ of the upstream files on its wires, and a path to write each output to.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
@@ -26,7 +32,7 @@ PARAM_TYPES = {
     "prim",
 }
 
-#: File kinds a node can emit or take on a wire, with the extension of their cache entries.
+#: File formats a wire can carry, with the extension of their cache entries.
 FILE_KINDS = {"exr": ".exr", "usd": ".usda", "png": ".png", "json": ".json"}
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -55,11 +61,33 @@ class Param:
 
 
 @dataclass(frozen=True)
-class Input:
-    """A wire: an ``inputs:<name>`` attribute connected to an upstream ``outputs:*``."""
+class WireKind:
+    """What a wire carries: a name saying what the file means (``chains``, ``markers``) and
+    its file ``format`` (a key of :data:`FILE_KINDS`). Declared once (celtex's own in
+    :mod:`celtex.nodes.kinds`) and named by the outputs that write it and the inputs that
+    take it; kinds are equal by name and format."""
 
     name: str
-    kind: str
+    format: str
+    doc: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        if not _NAME.match(self.name):
+            raise ValueError(f"wire kind name {self.name!r} is not an identifier")
+        if self.format not in FILE_KINDS:
+            raise ValueError(f"wire kind {self.name!r}: unknown file format {self.format!r}; one of {sorted(FILE_KINDS)}")
+
+    def __str__(self) -> str:
+        return f"{self.name} ({self.format})"
+
+
+@dataclass(frozen=True)
+class Input:
+    """A wire: an ``inputs:<name>`` attribute connected to an upstream ``outputs:*`` of one of
+    the ``kinds`` it takes (one :class:`WireKind`, or a tuple of them)."""
+
+    name: str
+    kinds: WireKind | tuple[WireKind, ...]
     doc: str
     optional: bool = False
     multiple: bool = False  # several ordered connections (e.g. composite's layers)
@@ -67,27 +95,41 @@ class Input:
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
             raise ValueError(f"input name {self.name!r} is not an identifier")
-        if self.kind not in FILE_KINDS:
-            raise ValueError(f"input {self.name!r}: unknown file kind {self.kind!r}; one of {sorted(FILE_KINDS)}")
+        kinds = (self.kinds,) if isinstance(self.kinds, WireKind) else tuple(self.kinds)
+        if not kinds or not all(isinstance(k, WireKind) for k in kinds):
+            raise ValueError(f"input {self.name!r}: kinds must be one WireKind or a tuple of them, got {self.kinds!r}")
+        object.__setattr__(self, "kinds", kinds)
+
+    def takes(self, kind: WireKind) -> bool:
+        return kind in self.kinds
+
+    @property
+    def kinds_text(self) -> str:
+        return " or ".join(str(k) for k in self.kinds)
 
 
 @dataclass(frozen=True)
 class Output:
-    """A file the node writes: an ``outputs:<name>`` attribute others connect to."""
+    """A file the node writes, of one :class:`WireKind`: an ``outputs:<name>`` attribute
+    others connect to."""
 
     name: str
-    kind: str
+    kind: WireKind
     doc: str
 
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
             raise ValueError(f"output name {self.name!r} is not an identifier")
-        if self.kind not in FILE_KINDS:
-            raise ValueError(f"output {self.name!r}: unknown file kind {self.kind!r}; one of {sorted(FILE_KINDS)}")
+        if not isinstance(self.kind, WireKind):
+            raise ValueError(f"output {self.name!r}: kind must be a WireKind, got {self.kind!r}")
+
+    @property
+    def format(self) -> str:
+        return self.kind.format
 
     @property
     def extension(self) -> str:
-        return FILE_KINDS[self.kind]
+        return FILE_KINDS[self.kind.format]
 
 
 class ComputeContext(Protocol):
@@ -156,7 +198,7 @@ def describe(t: type[NodeType]) -> str:
         out.append("    " + t.doc.strip().splitlines()[0])
     for i in t.inputs:
         extra = (", optional" if i.optional else "") + (", several" if i.multiple else "")
-        out.append(f"  input  {i.name:<18} {i.kind}{extra}: {i.doc}")
+        out.append(f"  input  {i.name:<18} {i.kinds_text}{extra}: {i.doc}")
     for p in t.params:
         bits = [p.type, f"default {p.default!r}"]
         if p.range:

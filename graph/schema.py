@@ -73,7 +73,7 @@ def _property_lines(t: type[NodeType]) -> list[str]:
     lines = [f'uniform token node:type = "{t.name}" (\n        doc = "The registered node type."\n    )',
              f'uniform int node:typeVersion = {t.version} (\n        doc = "The node type version the shot was written for."\n    )']
     for i in t.inputs:
-        lines.append(f"token inputs:{i.name} (\n        doc = {json.dumps(f'Wire ({i.kind}). {i.doc}')}\n    )")
+        lines.append(f"token inputs:{i.name} (\n        doc = {json.dumps(f'Wire ({i.kinds_text}). {i.doc}')}\n    )")
     for p in t.params:
         doc = json.dumps(_doc_of(p))
         if p.type == "prim":

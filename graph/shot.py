@@ -275,8 +275,8 @@ def _resolve_wires(node: Node, nodes: dict, reg) -> list[str]:
                 problems.append(f"{where}: connection to missing output {src}")
                 continue
             kind = outs[out[len("outputs:"):]].kind
-            if kind != inp.kind:
-                problems.append(f"{where}: takes {inp.kind}, but {src} is {kind}")
+            if not inp.takes(kind):
+                problems.append(f"{where} takes {inp.kinds_text}, but is connected to {src}, which is {kind}")
                 continue
             wires.append(Wire(src_prim, out[len("outputs:"):]))
         node.wires[inp.name] = wires

@@ -25,6 +25,7 @@ from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, to_display, to_scene_linear
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr, write_png8
+from celtex.nodes.kinds import BEAUTY, FRAME, INK, PREVIEW
 
 __all__ = ["CompositeNode", "composite_frame", "over", "preview"]
 
@@ -174,8 +175,8 @@ class CompositeNode(NodeType):
     version = 1
     doc = "Composite the plate, the rendered layers (nearer over farther) and the ink on top (§3f, §7)."
     inputs = (
-        Input("layers", "exr", "rendered layers (R, G, B, A premultiplied, Z depth)", optional=True, multiple=True),
-        Input("ink", "exr", "the drawing's ink matte from scan"),
+        Input("layers", BEAUTY, "rendered layers (R, G, B, A premultiplied, Z depth)", optional=True, multiple=True),
+        Input("ink", INK, "the drawing's ink matte from scan"),
     )
     params = (
         Param("plate", "asset", "", "background plate, frame-numbered or not; empty for none"),
@@ -185,8 +186,8 @@ class CompositeNode(NodeType):
         Param("display", "string", DEFAULT_DISPLAY, "OCIO display of the preview"),
         Param("view", "string", DEFAULT_VIEW, "OCIO view of the preview (Un-tone-mapped gives painted colours back)"),
     )
-    outputs = (Output("frame", "exr", "the frame, premultiplied ACEScg RGBA (schemas/files/composite.md)"),
-               Output("preview", "png", "8-bit preview through the display and view"))
+    outputs = (Output("frame", FRAME, "the frame, premultiplied ACEScg RGBA (schemas/files/composite.md)"),
+               Output("preview", PREVIEW, "8-bit preview through the display and view"))
 
     def compute(self, ctx) -> None:
         p = ctx.params

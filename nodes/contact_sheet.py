@@ -16,6 +16,7 @@ from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.composite import over, preview
 from celtex.nodes.imageio import ImageReadError, read_image, write_png8
+from celtex.nodes.kinds import BEAUTY, CONTACT_ROW, FRAME, INK, MARKERS, UV_IMAGE
 from celtex.nodes.node_io import read_marker_layer, read_passes
 
 MODEL_MARKER_COLOUR = (0.9, 0.1, 0.1)
@@ -86,15 +87,15 @@ class ContactRowNode(NodeType):
     version = 2  # 2: several layers' uv-images and model markers
     doc = "Drawing | model with model (red) and drawing (blue) markers | warped textured model | final frame."
     inputs = (
-        Input("ink", "exr", "the drawing's ink matte"),
-        Input("uv", "exr", "the uv-image of each layer's model", multiple=True),
-        Input("model_markers", "usd", "the model markers each layer's warp used", multiple=True),
-        Input("drawing_markers", "usd", "the drawing markers"),
-        Input("layers", "exr", "the rendered layers", multiple=True),
-        Input("frame", "exr", "the composited frame"),
+        Input("ink", INK, "the drawing's ink matte"),
+        Input("uv", UV_IMAGE, "the uv-image of each layer's model", multiple=True),
+        Input("model_markers", MARKERS, "the model markers each layer's warp used", multiple=True),
+        Input("drawing_markers", MARKERS, "the drawing markers"),
+        Input("layers", BEAUTY, "the rendered layers", multiple=True),
+        Input("frame", FRAME, "the composited frame"),
     )
     params = (Param("scale", "float", 1.0, "panel size relative to the shot's resolution", range=(0.1, 1.0)),)
-    outputs = (Output("row", "png", "the row: four panels side by side"),)
+    outputs = (Output("row", CONTACT_ROW, "the row: four panels side by side"),)
 
     def compute(self, ctx) -> None:
         try:

@@ -40,6 +40,7 @@ from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes import bspline
 from celtex.nodes.curves import DRAWING, Chain, MarkerCurve, read_chains
+from celtex.nodes.kinds import CHAINS, MARKERS, TRACES
 from celtex.nodes.node_io import (
     CHAINS_ROOT, open_layer_stage, read_periodic, write_marker_layer,
 )
@@ -383,12 +384,12 @@ class FitNode(NodeType):
     name = "fit"
     version = 1
     doc = "Fit silhouette/border chains or traced strokes with as few B-spline control points as max_error allows (§4.2)."
-    inputs = (Input("chains", "usd", "silhouette chains (from silhouette) or traced strokes (from trace)"),)
+    inputs = (Input("chains", (CHAINS, TRACES), "silhouette chains (from silhouette) or traced strokes (from trace)"),)
     params = (
         Param("max_error", "float", DEFAULT_MAX_ERROR, "largest distance (px) of a chain point from its curve", range=(0.01, None)),
         Param("min_points", "int", 12, "chains with fewer points (aliasing specks) are dropped", range=(2, None)),
     )
-    outputs = (Output("markers", "usd", "order-4 NurbsCurves under /Markers (schemas/files/markers.md)"),)
+    outputs = (Output("markers", MARKERS, "order-4 NurbsCurves under /Markers (schemas/files/markers.md)"),)
 
     def compute(self, ctx) -> None:
         (path,) = ctx.inputs["chains"]

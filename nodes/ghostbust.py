@@ -26,6 +26,7 @@ from scipy.spatial import cKDTree
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.nodes.curves import MarkerCurve
 from celtex.nodes.fit import fit_points
+from celtex.nodes.kinds import MARKERS
 from celtex.nodes.node_io import read_marker_layer, write_marker_layer
 
 DEFAULT_ST_TOLERANCE = 0.05
@@ -248,12 +249,12 @@ class GhostbustNode(NodeType):
     name = "ghostbust"
     version = 1
     doc = "Split and trim model markers where they cross on the model; image-only crossings stay (§4.3)."
-    inputs = (Input("markers", "usd", "model markers from fit"),)
+    inputs = (Input("markers", MARKERS, "model markers from fit"),)
     params = (
         Param("st_tolerance", "float", DEFAULT_ST_TOLERANCE, "parameter-space distance under which a crossing is on the model", range=(1e-6, 1.0)),
         Param("trim", "float", DEFAULT_TRIM, "pixels trimmed from each piece either side of a dangerous crossing", range=(0.01, None)),
     )
-    outputs = (Output("markers", "usd", "the model markers, split and trimmed, under /Markers"),)
+    outputs = (Output("markers", MARKERS, "the model markers, split and trimmed, under /Markers"),)
 
     def compute(self, ctx) -> None:
         (path,) = ctx.inputs["markers"]

@@ -27,6 +27,7 @@ from celtex.nodes.camera import Camera
 from celtex.nodes.colour import to_scene_linear
 from celtex.nodes.gl import camera_space_points, check_target_size, gl_context, owned, projection_uniform, read_attachment
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr
+from celtex.nodes.kinds import BEAUTY, MESH_OVER
 from celtex.nodes.mesh import TriMesh
 from celtex.nodes.node_io import shot_camera, shot_mesh
 
@@ -246,7 +247,7 @@ class RenderNode(NodeType):
     name = "render"
     version = 1
     doc = "Render the warped model with its texture (and matte), z-buffered and supersampled (§3e, §7)."
-    inputs = (Input("mesh", "usd", "the warped mesh layer from warp (an over of the model's points)"),)
+    inputs = (Input("mesh", MESH_OVER, "the warped mesh layer from warp (an over of the model's points)"),)
     params = (
         Param("model", "prim", None, "the UsdGeom.Mesh the warp moved"),
         Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
@@ -256,7 +257,7 @@ class RenderNode(NodeType):
         Param("matte", "asset", "", "optional matte image (first channel = opacity), the texture's size"),
         Param("supersample", "int", 4, "s x s samples per pixel for antialiasing", range=(1, 16)),
     )
-    outputs = (Output("beauty", "exr", "R, G, B, A premultiplied ACEScg and Z depth (schemas/files/render.md)"),)
+    outputs = (Output("beauty", BEAUTY, "R, G, B, A premultiplied ACEScg and Z depth (schemas/files/render.md)"),)
 
     def compute(self, ctx) -> None:
         p = ctx.params

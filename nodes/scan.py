@@ -17,6 +17,7 @@ from celtex.graph.declare import NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.colour import to_scene_linear
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr
+from celtex.nodes.kinds import INK
 
 __all__ = ["ACESCG_LUMINANCE", "ScanNode", "ink_matte", "lightness"]
 
@@ -161,7 +162,7 @@ class ScanNode(NodeType):
         Param("paper_colour", "color3f", (1.0, 1.0, 1.0), "the paper's colour (scene-linear) to remove"),
         Param("min_speck_area", "float", 4.0, "remove ink specks smaller than this many pixels", range=(0.0, None)),
     )
-    outputs = (Output("ink", "exr", "R, G, B premultiplied ink colour and A ink coverage, ACEScg (schemas/files/scan.md)"),)
+    outputs = (Output("ink", INK, "R, G, B premultiplied ink colour and A ink coverage, ACEScg (schemas/files/scan.md)"),)
 
     def compute(self, ctx) -> None:
         p = ctx.params

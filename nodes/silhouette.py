@@ -46,6 +46,7 @@ from scipy.sparse import csgraph
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, Chain, write_chains
+from celtex.nodes.kinds import CHAINS, UV_IMAGE
 from celtex.nodes.node_io import (
     BORDERS, CHAINS_ROOT, PERIODIC_U, PERIODIC_V, new_layer_stage, read_passes, write_periodic,
 )
@@ -485,12 +486,12 @@ class SilhouetteNode(NodeType):
     name = "silhouette"
     version = 2  # 2: chains stitched at shared corners, seam spurs dropped
     doc = "Find the visible silhouette and border chains of a uv-image (§4.1, CLASSIFY)."
-    inputs = (Input("uv", "exr", "the uv-image from uv_render"),)
+    inputs = (Input("uv", UV_IMAGE, "the uv-image from uv_render"),)
     params = (
         Param("tolerance", "float", DEFAULT_TOLERANCE, "colour difference (u, v) that makes a discontinuity", range=(1e-6, 1.0)),
         Param("link_tolerance", "float", DEFAULT_LINK_TOLERANCE, "colour difference allowed between linked edges of one chain", range=(1e-6, 1.0)),
     )
-    outputs = (Output("chains", "usd", "linear BasisCurves under /Chains (schemas/files/markers.md)"),)
+    outputs = (Output("chains", CHAINS, "linear BasisCurves under /Chains (schemas/files/markers.md)"),)
 
     def compute(self, ctx) -> None:
         (path,) = ctx.inputs["uv"]

@@ -28,6 +28,7 @@ from scipy.sparse import csgraph
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.imageio import ImageReadError, read_image
+from celtex.nodes.kinds import INK, TRACES
 from celtex.nodes.node_io import new_layer_stage
 
 __all__ = ["TraceNode", "TraceResult", "define_stroke", "read_strokes", "read_traces", "scissors_cost",
@@ -321,13 +322,13 @@ class TraceNode(NodeType):
     name = "trace"
     version = 2  # 2: stroke points snap at 0.3 cost per px of distance, not 0.1
     doc = "Snap the artist's rough strokes to the ink with intelligent scissors, giving pixel chains (§4.4)."
-    inputs = (Input("ink", "exr", "the drawing's ink matte from scan"),)
+    inputs = (Input("ink", INK, "the drawing's ink matte from scan"),)
     params = (
         Param("strokes", "prim", None, "scope of the strokes: linear BasisCurves in image pixels, time-sampled"),
         Param("band_radius", "float", 8.0, "a traced path stays this close (px) to the drawn stroke", range=(1.0, None)),
         Param("snap_radius", "float", 7.0, "a stroke point snaps to ink this close (px)", range=(0.0, None)),
     )
-    outputs = (Output("traces", "usd", "one linear BasisCurves per stroke under /Traces (schemas/files/markers.md)"),)
+    outputs = (Output("traces", TRACES, "one linear BasisCurves per stroke under /Traces (schemas/files/markers.md)"),)
 
     def compute(self, ctx) -> None:
         from pxr import Gf, Sdf, UsdGeom, Vt

@@ -40,6 +40,7 @@ from celtex.nodes.gl import (
     projection_uniform,
     read_attachment,
 )
+from celtex.nodes.kinds import UV_IMAGE
 from celtex.nodes.mesh import TriMesh, border_labels
 from celtex.nodes.node_io import BORDERS, PERIODIC_U, PERIODIC_V, shot_camera, shot_mesh, write_passes
 
@@ -199,7 +200,7 @@ class UvRenderNode(NodeType):
         Param("st_primvar", "token", "st", "the mesh's texture-coordinate primvar", animatable=False),
         Param("texture_id", "int", 1, "the model's texture id (0 is the background)", range=(1, None), animatable=False),
     )
-    outputs = (Output("uv", "exr", "passes u, v, id, Z, P.x, P.y, P.z, face (schemas/files/uv_render.md)"),)
+    outputs = (Output("uv", UV_IMAGE, "passes u, v, id, Z, P.x, P.y, P.z, face (schemas/files/uv_render.md)"),)
 
     def compute(self, ctx) -> None:
         mesh = shot_mesh(ctx, ctx.params["model"], st_primvar=ctx.params["st_primvar"])

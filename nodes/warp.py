@@ -37,6 +37,7 @@ from scipy.spatial.distance import cdist
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
+from celtex.nodes.kinds import MARKERS, MESH_OVER
 
 from . import surface_distance
 from .camera import Camera
@@ -916,8 +917,8 @@ class WarpNode(NodeType):
     doc = "Warp the model in the image plane so its markers land on the drawing markers, keeping depth (§5, §6)."
     frame_varying = False
     inputs = (
-        Input("model_markers", "usd", "model markers (from ghostbust)"),
-        Input("drawing_markers", "usd", "drawing markers (from fit of the traces)"),
+        Input("model_markers", MARKERS, "model markers (from ghostbust)"),
+        Input("drawing_markers", MARKERS, "drawing markers (from fit of the traces)"),
     )
     params = (
         Param("model", "prim", None, "the UsdGeom.Mesh to warp"),
@@ -932,7 +933,7 @@ class WarpNode(NodeType):
         Param("epsilon_adj", "float", 1e-4, "ε′ of the §6.4 contribution", range=(1e-12, None)),
         Param("f_adj", "float", 2.5, "f′ of the §6.4 contribution", range=(0.0, 16.0)),
     )
-    outputs = (Output("mesh", "usd", "an over of the model mesh's points, time-sampled at the frame (schemas/files/warp.md)"),)
+    outputs = (Output("mesh", MESH_OVER, "an over of the model mesh's points, time-sampled at the frame (schemas/files/warp.md)"),)
 
     def compute(self, ctx) -> None:
         from pxr import Sdf, UsdGeom, Vt

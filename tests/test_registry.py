@@ -10,13 +10,13 @@ from celtex.graph.registry import ENTRY_POINT_GROUP
 
 def test_a_third_party_package_adds_node_types_through_the_entry_point_group(tmp_path):
     (tmp_path / "studio_nodes.py").write_text(textwrap.dedent("""
-        from celtex.graph.declare import NodeType, Output, Param
+        from celtex.graph.declare import NodeType, Output, Param, WireKind
 
         class Blur(NodeType):
             name = "studio.blur"
             doc = "A studio's own node."
             params = (Param("radius", "float", 2.0, "blur radius"),)
-            outputs = (Output("image", "exr", "the blurred image"),)
+            outputs = (Output("image", WireKind("blurred", "exr"), "the blurred image"),)
 
         def register(registry):
             registry.register(Blur)

@@ -8,8 +8,12 @@ import json
 import time
 from pathlib import Path
 
-from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.declare import Input, NodeType, Output, Param, WireKind
 from celtex.graph.errors import BadInput
+
+
+#: The toys' one wire kind: a JSON record with a "value".
+NUMBER = WireKind("number", "json", "a JSON record holding a number")
 
 
 def _read(paths):
@@ -25,7 +29,7 @@ class ToySource(NodeType):
         Param("file", "asset", "", "a text file read by content"),
         Param("label", "token", "a", "a label", choices=("a", "b"), animatable=False),
     )
-    outputs = (Output("data", "json", "the number and the file's text"),)
+    outputs = (Output("data", NUMBER, "the number and the file's text"),)
 
     def compute(self, ctx):
         text = ""
@@ -41,10 +45,10 @@ class ToyScale(NodeType):
     name = "toy_scale"
     version = 1
     doc = "Multiplies its input by a gain."
-    inputs = (Input("src", "json", "upstream number"),)
+    inputs = (Input("src", NUMBER, "upstream number"),)
     params = (Param("gain", "float", 2.0, "the factor", range=(0.0, 100.0)),
               Param("count", "int", 1, "an integer", range=(0, 10)))
-    outputs = (Output("data", "json", "the product"),)
+    outputs = (Output("data", NUMBER, "the product"),)
 
     def compute(self, ctx):
         (src,) = _read(ctx.inputs["src"])
@@ -55,10 +59,10 @@ class ToySum(NodeType):
     name = "toy_sum"
     version = 1
     doc = "Sums its inputs; frame-varying (adds the frame number)."
-    inputs = (Input("items", "json", "numbers to add", multiple=True),)
+    inputs = (Input("items", NUMBER, "numbers to add", multiple=True),)
     params = (Param("fail_frame", "int", -1, "raise on this frame (to test failures)"),
               Param("sleep", "float", 0.0, "seconds to sleep half-way through writing (to test kills)"))
-    outputs = (Output("data", "json", "the sum"), Output("frame", "json", "the frame"))
+    outputs = (Output("data", NUMBER, "the sum"), Output("frame", NUMBER, "the frame"))
     frame_varying = True
 
     def compute(self, ctx):
