@@ -13,6 +13,17 @@ hand-painted matte in the texture. Here every image is premultiplied scene-linea
 
 With ``flat_colour`` the layers are painted in flat colour instead of their texture: the
 traditional ink-and-paint frame the paper compares against (Figure 1a beside 1b).
+
+The 8-bit preview is a node of its own (:class:`PreviewNode`, after the composite), not a
+second output of the composite. A node's cache key covers everything its compute reads, so
+a display or view on the composite would re-key the scene-linear frame, and with it the
+contact row and every deliverable downstream, though not one of their pixels changes. Keys
+per output (as Gaffer hashes per plug) would need each output to declare which parameters it
+reads — the hand-kept "affects" list the engine contract rules out, unchecked against what
+compute reads — and a compute that can make one output without the other, where this one
+writes both from one composite. As its own node the preview's key is the frame's key, the
+display and the view, and nothing in the engine changes; it previews any premultiplied
+scene-linear image (a rendered layer too), as a viewer or a Write node's colourspace would.
 """
 
 from __future__ import annotations
@@ -23,11 +34,11 @@ import numpy as np
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
-from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, to_display, to_scene_linear
+from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, ColourError, to_display, to_scene_linear
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr, write_png8
 from celtex.nodes.kinds import BEAUTY, FRAME, INK, PREVIEW
 
-__all__ = ["CompositeNode", "composite_frame", "over", "preview"]
+__all__ = ["CompositeNode", "PreviewNode", "composite_frame", "over", "preview"]
 
 
 def over(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -169,10 +180,10 @@ def _read_rgba(path, what: str):
 
 
 class CompositeNode(NodeType):
-    """Step (f): plate, rendered layers, ink — the finished frame and its preview."""
+    """Step (f): plate, rendered layers, ink — the finished frame."""
 
     name = "composite"
-    version = 1
+    version = 2  # 2: the preview is a node of its own (preview)
     doc = "Composite the plate, the rendered layers (nearer over farther) and the ink on top (§3f, §7)."
     inputs = (
         Input("layers", BEAUTY, "rendered layers (R, G, B, A premultiplied, Z depth)", optional=True, multiple=True),
@@ -183,11 +194,8 @@ class CompositeNode(NodeType):
         Param("plate_colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the plate's colour space"),
         Param("flat", "bool", False, "paint the layers in flat_colour instead of their texture (ink-and-paint look)"),
         Param("flat_colour", "color3f", (0.8, 0.35, 0.1), "the flat paint colour, scene-linear"),
-        Param("display", "string", DEFAULT_DISPLAY, "OCIO display of the preview"),
-        Param("view", "string", DEFAULT_VIEW, "OCIO view of the preview (Un-tone-mapped gives painted colours back)"),
     )
-    outputs = (Output("frame", FRAME, "the frame, premultiplied ACEScg RGBA (schemas/files/composite.md)"),
-               Output("preview", PREVIEW, "8-bit preview through the display and view"))
+    outputs = (Output("frame", FRAME, "the frame, premultiplied ACEScg RGBA (schemas/files/composite.md)"),)
 
     def compute(self, ctx) -> None:
         p = ctx.params
@@ -207,4 +215,27 @@ class CompositeNode(NodeType):
             plate = to_scene_linear(image.pixels[..., :3], p["plate_colourspace"])
         frame = composite_frame(plate, layers, ink, flat_colour=tuple(p["flat_colour"]) if p["flat"] else None)
         write_exr(ctx.output("frame"), frame, ("R", "G", "B", "A"))
-        write_png8(ctx.output("preview"), preview(frame, display=p["display"], view=p["view"]))
+
+
+class PreviewNode(NodeType):
+    """A frame (or any premultiplied scene-linear image) through an OCIO display and view."""
+
+    name = "preview"
+    version = 1
+    doc = "An 8-bit preview of a premultiplied scene-linear image through an OCIO display and view."
+    inputs = (Input("image", (FRAME, BEAUTY), "the composited frame, or a rendered layer"),)
+    params = (
+        Param("display", "string", DEFAULT_DISPLAY, "OCIO display of the preview"),
+        Param("view", "string", DEFAULT_VIEW, "OCIO view of the preview (Un-tone-mapped gives painted colours back)"),
+    )
+    outputs = (Output("preview", PREVIEW, "8-bit straight-alpha PNG through the display and view (schemas/files/composite.md)"),)
+
+    def compute(self, ctx) -> None:
+        (path,) = ctx.inputs["image"]
+        image = _read_rgba(path, "image")
+        rgba = np.stack([image.channel(c) for c in "RGBA"], axis=-1)
+        try:
+            shown = preview(rgba, display=ctx.params["display"], view=ctx.params["view"])
+        except ColourError as exc:
+            raise BadInput(str(exc)) from None
+        write_png8(ctx.output("preview"), shown)

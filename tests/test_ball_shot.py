@@ -11,7 +11,10 @@ from scipy.spatial import cKDTree
 
 from sample_shots import copy_sample_shot, load_design
 
+from celtex.graph.cache import Cache
 from celtex.graph.cli import main
+from celtex.graph.evaluate import make_plan
+from celtex.graph.shot import load_shot
 from celtex.nodes.imageio import read_image
 
 make_shot = load_design("ball")  # the shot's own design: the drawn outline per frame
@@ -46,7 +49,7 @@ def alpha_edge(alpha: np.ndarray) -> np.ndarray:
 
 def test_first_and_last_frames_render_and_the_texture_sits_on_the_drawn_outline(ball, capsys):
     statuses = explain(ball, capsys, "1,12")
-    assert all(s == "computed" for s in statuses.values()) and len(statuses) == 22
+    assert all(s == "computed" for s in statuses.values()) and len(statuses) == 24  # 12 nodes, 2 frames
     cache = ball.parent / ".celtex" / "cache"
     for frame in (1, 12):
         preview = read_image(ball.parent / "render" / f"ball.{frame:04d}.png")
@@ -74,7 +77,23 @@ def test_second_render_computes_nothing_and_one_stroke_edit_recomputes_only_its_
     markers.GetRootLayer().Save()
     statuses = explain(ball, capsys, "1-3")
     recomputed = {k for k, s in statuses.items() if s == "computed"}
-    assert recomputed == {(2, n) for n in ("Trace", "FitDrawing", "Warp", "Render", "Composite", "ContactRow")}
+    assert recomputed == {(2, n) for n in ("Trace", "FitDrawing", "Warp", "Render", "Composite", "Preview", "ContactRow")}
+
+
+def test_a_preview_view_recomputes_only_the_preview_never_the_scene_linear_frame(ball, capsys):
+    explain(ball, capsys, "1")
+    frame_exr = (ball.parent / "render" / "ball.0001.exr").read_bytes()
+    png = (ball.parent / "render" / "ball.0001.png").read_bytes()
+    before = make_plan(load_shot(ball), [1], Cache(ball.parent / ".celtex" / "cache")).keys[1]
+    text = ball.read_text()
+    ball.write_text(text.replace('over "Graph"\n{\n', 'over "Graph"\n{\n    over "Preview"\n    {\n'
+                                 '        string inputs:view = "ACES 1.0 - SDR Video"\n    }\n', 1))
+    statuses = explain(ball, capsys, "1")
+    assert {k for k, s in statuses.items() if s == "computed"} == {(1, "Preview")}
+    after = make_plan(load_shot(ball), [1], Cache(ball.parent / ".celtex" / "cache")).keys[1]
+    assert {n for n in before if before[n] != after[n]} == {"/Graph/Preview"}  # the frame's key, the row's: unchanged
+    assert (ball.parent / "render" / "ball.0001.exr").read_bytes() == frame_exr
+    assert (ball.parent / "render" / "ball.0001.png").read_bytes() != png  # tone-mapped now
 
 
 def test_a_damaged_scan_fails_its_frame_naming_node_frame_and_file(ball, capsys, testdata):

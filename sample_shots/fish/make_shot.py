@@ -435,7 +435,7 @@ def write_graph() -> None:
     """graph.usda: the standard graph's stages with one chain per layer (§7: the layers
     "share the same hand-drawn art"): one Scan, Trace and FitDrawing of the drawing; per
     layer UvRender -> Silhouette -> FitModel -> Ghostbust -> Warp -> Render of its own mesh,
-    with its own marker pairs; one Composite of all the layers (nearer over farther)."""
+    with its own marker pairs; one Composite of all the layers (nearer over farther) and its Preview."""
     chains = []
     for layer in LAYERS:
         g, model = f"/Graph/{layer}", f"</Fish/{layer}>"
@@ -463,7 +463,8 @@ def write_graph() -> None:
               "float inputs:max_error = 1.5\ntoken outputs:markers"),  # pixel chains round 8 px eyes
         _node("Composite", "composite", f"token inputs:layers.connect = [{renders}]\n"
               "token inputs:ink.connect = </Graph/Scan.outputs:ink>\nasset inputs:plate = @./plate.png@\n"
-              "token outputs:frame\ntoken outputs:preview"),
+              "token outputs:frame"),
+        _node("Preview", "preview", "token inputs:image.connect = </Graph/Composite.outputs:frame>\ntoken outputs:preview"),
         _node("ContactRow", "contact_row", "token inputs:ink.connect = </Graph/Scan.outputs:ink>\n"
               f"token inputs:uv.connect = [{uvs}]\n"
               f"token inputs:model_markers.connect = [{markers}]\n"
