@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from .cache import Cache
-from .declare import describe
+from .declare import describe, running
 from .errors import MissingExtra, NodeFailure
 from .frames import FrameSpecError, parse_frames
 from .registry import registry
@@ -54,8 +54,8 @@ def cmd_render(args) -> int:
         print(f"  {node:<32} {bits}")
     if report.written:
         print(f"  wrote {len(report.written)} output files, e.g. {report.written[-1]}")
-    for sheet in report.sheets:
-        print(f"  contact sheet: {sheet}")
+    for path in report.shot_outputs:
+        print(f"  once per shot: {path}")
     for failure in report.failures:
         print(f"celtex: error: {failure}", file=sys.stderr)
     return EXIT_NODE_FAILED if report.failures else EXIT_OK
@@ -63,7 +63,7 @@ def cmd_render(args) -> int:
 
 def cmd_frame(args) -> int:
     args.frames = str(args.frame)
-    args.no_sheets = True  # farm tasks run frames at once: sheets are for `render` and `contact-sheet`
+    args.no_sheets = True  # farm tasks run frames at once: per-shot nodes are for `render` and `contact-sheet`
     return cmd_render(args)
 
 
@@ -82,7 +82,7 @@ def cmd_graph(args) -> int:
         return EXIT_OK
     print(f"shot {shot.path}  frames {shot.frames[0]}-{shot.frames[-1]}  resolution {shot.resolution[0]}x{shot.resolution[1]}")
     for path, node in shot.nodes.items():
-        print(f"{path}  ({node.type.name} v{node.type.version}{', frame-varying' if node.type.frame_varying else ''})")
+        print(f"{path}  ({node.type.name} v{node.type.version}{running(node.type)})")
         for name, wires in node.wires.items():
             for w in wires:
                 print(f"    inputs:{name} <- {w.node}.outputs:{w.output}")
@@ -188,12 +188,18 @@ def cmd_jobspec(args) -> int:
 
 
 def cmd_contact_sheet(args) -> int:
-    from .execute import write_sheets
+    from .execute import render
 
-    shot = load_shot(args.shot, cache_dir=args.cache)
-    for sheet in write_sheets(shot, args.out):
-        print(f"contact sheet: {sheet}")
-    return EXIT_OK
+    shot, cache = _shot_and_cache(args)
+    report = render(shot, [], cache, out_dir=args.out, progress=False)
+    for path in report.shot_outputs:
+        print(f"contact sheet: {path}")
+    if not report.shot_outputs:
+        print(f"celtex: nothing to stack: no frame of {shot.path.name} is in the cache {cache.root} "
+              "(or the shot has no node that runs once per shot)")
+    for failure in report.failures:
+        print(f"celtex: error: {failure}", file=sys.stderr)
+    return EXIT_NODE_FAILED if report.failures else EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -217,7 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--retries", type=int, default=0, metavar="N",
                            help="with --scheduler: run a task lost with a dying worker (or that raised) again up to N times")
             p.add_argument("--no-sheets", action="store_true",
-                           help="do not restack the contact sheets (farm batches; `celtex contact-sheet` does it after)")
+                           help="do not run the nodes that run once per shot, the contact sheet (farm batches; "
+                                "`celtex contact-sheet` runs them after)")
         else:
             p.add_argument("frame", type=int)
             p.set_defaults(workers=1, scheduler=None, batch=None, retries=0)
@@ -236,8 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = shot_command("graph", "print the shot's node graph")
     p.add_argument("--dot", action="store_true", help="write Graphviz text")
     p.set_defaults(func=cmd_graph)
-    p = shot_command("contact-sheet", "stack the rendered frames of the shot's sheet outputs again")
-    p.add_argument("--out", type=Path, help="the folder the frames were rendered under (render --out)")
+    p = shot_command("contact-sheet", "run the nodes that run once per shot (the contact sheet) over the frames in the cache")
+    p.add_argument("--out", type=Path, help="write their outputs under this folder instead of beside the shot (as render --out)")
     p.set_defaults(func=cmd_contact_sheet)
     p = sub.add_parser("new", help="start a new shot from celtex's standard graph layer")
     p.add_argument("shot_dir", help="the folder to create the shot in")

@@ -13,8 +13,14 @@ kinds that do not match is an invalid shot, found when it is loaded. Two outputs
 file format are not interchangeable (a silhouette's pixel chains are no warped mesh, though
 both are USD layers), so the kind, not the format, decides.
 
+A node type runs per frame, unless it is declared ``per_shot``: then it runs once per shot,
+after its per-frame inputs, over every frame whose inputs are in the cache (the contact
+sheet; later anything that needs the sequence). Its inputs come from per-frame nodes, one
+file per frame, and its parameters hold for the whole shot.
+
 ``compute(ctx)`` receives a :class:`ComputeContext`: resolved parameter values, the paths
-of the upstream files on its wires, and a path to write each output to.
+of the upstream files on its wires, a path to write each output to, and the shot's stage
+masked to the prims its ``prim`` parameters name.
 """
 
 from __future__ import annotations
@@ -136,16 +142,18 @@ class ComputeContext(Protocol):
     """What a node's ``compute`` sees (implemented by the engine)."""
 
     node_path: str
-    frame: float
+    frame: float | None              # None for a per-shot node
+    frames: list[int]                # [frame]; a per-shot node's: the frames its inputs hold
     params: dict[str, Any]           # resolved at the frame; assets as absolute Paths
-    inputs: dict[str, list[Path]]    # upstream files per wire, in connection order
+    inputs: dict[str, list[Path]]    # upstream files per wire, in connection order (per-shot: one a frame)
     resolution: tuple[int, int]      # the shot's (width, height)
 
     def output(self, name: str) -> Path:
         """Where to write output ``name`` (a temporary file the engine commits)."""
 
     def stage(self):
-        """The composed shot stage (``Usd.Stage``), for ``prim`` parameters."""
+        """The shot stage (``Usd.Stage``) masked to the prims the ``prim`` parameters name:
+        nothing else is on it, since nothing else is in the key."""
 
     def log(self, message: str) -> None:
         """Report something worth a user's attention (shown with node and frame)."""
@@ -161,6 +169,7 @@ class NodeType:
     params: ClassVar[tuple[Param, ...]] = ()
     outputs: ClassVar[tuple[Output, ...]] = ()
     frame_varying: ClassVar[bool] = False
+    per_shot: ClassVar[bool] = False  # runs once per shot, after the frames its inputs come from
 
     def compute(self, ctx: ComputeContext) -> None:
         raise NotImplementedError
@@ -189,11 +198,23 @@ class NodeType:
             raise ValueError(f"node type {cls.name!r}: outputs must be non-empty and unique")
         if not isinstance(cls.version, int) or cls.version < 1:
             raise ValueError(f"node type {cls.name!r}: version must be a positive int")
+        if cls.per_shot:
+            why = ("it cannot also be frame_varying" if cls.frame_varying else
+                   "its inputs take one connection each" if any(i.multiple for i in cls.inputs) else
+                   "its parameters hold for the shot: declare them animatable=False, and no prim"
+                   if any(p.animatable or p.type == "prim" for p in cls.params) else "")
+            if why:
+                raise ValueError(f"node type {cls.name!r} runs once per shot: {why}")
+
+
+def running(t: type[NodeType]) -> str:
+    """``", frame-varying"``, ``", once per shot"`` or nothing: how often the type runs."""
+    return ", once per shot" if t.per_shot else ", frame-varying" if t.frame_varying else ""
 
 
 def describe(t: type[NodeType]) -> str:
     """Text for ``celtex nodes``: one node type with its whole interface."""
-    out = [f"{t.name} (v{t.version}{', frame-varying' if t.frame_varying else ''}) — USD type {t.schema_name()}"]
+    out = [f"{t.name} (v{t.version}{running(t)}) — USD type {t.schema_name()}"]
     if t.doc:
         out.append("    " + t.doc.strip().splitlines()[0])
     for i in t.inputs:

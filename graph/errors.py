@@ -21,10 +21,11 @@ class MissingExtra(Exception):
 class NodeFailure(Exception):
     """A node failed at a frame (exit code 1). Carries everything the message needs."""
 
-    def __init__(self, node: str, node_type: str, frame: float, cause: str, *, file: str | None = None) -> None:
+    def __init__(self, node: str, node_type: str, frame: float | None, cause: str, *, file: str | None = None) -> None:
         self.node, self.node_type, self.frame, self.cause, self.file = node, node_type, frame, cause, file
         where = f" reading {file}" if file else ""
-        super().__init__(f"node {node} ({node_type}) failed at frame {frame:g}{where}: {cause}")
+        when = f"at frame {frame:g}" if frame is not None else "once for the shot"
+        super().__init__(f"node {node} ({node_type}) failed {when}{where}: {cause}")
 
     def __reduce__(self):  # survives pickling across process pools and Dask workers
         return (_rebuild, (self.node, self.node_type, self.frame, self.cause, self.file))

@@ -5,6 +5,16 @@ its declaration (see keys.py); tasks with equal keys are one task, so a frame-in
 stage runs once per shot. Running a task finds its committed entry or computes it into
 temporary files and commits them. Everything an executor (in-process, process pool, Dask)
 needs is a picklable :class:`Task`; it returns an :class:`Outcome`, not arrays.
+
+A node type declared ``per_shot`` (a contact sheet: anything that needs the sequence) is
+planned apart, by :func:`make_shot_plan`, once the per-frame tasks have run: one task over
+every frame of the shot whose upstream entries are committed, keyed by those frames and
+their upstream keys, so it runs again only when a frame is added or one of them changed.
+
+Compute sees what the key covers and nothing else: the stage it is handed is the shot's
+layer stack opened again with a population mask of the prims its ``prim`` parameters name
+(:meth:`celtex.graph.shot.Shot.masked_stage`), so a prim it never declared is not there to
+be read, and a result cannot go stale by reading one.
 """
 
 from __future__ import annotations
@@ -16,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from .cache import Cache
+from .declare import NodeType
 from .errors import BadInput, NodeFailure
 from .keys import hash_ingredients, node_ingredients
 from .shot import Shot
@@ -26,10 +37,11 @@ class Task:
     key: str
     node: str
     node_type: str
-    frame: int
+    frame: int | None  # None: a per-shot node's one task
     ingredients: dict
     params: dict
-    inputs: dict[str, list[tuple[str, str, str]]]  # input -> [(upstream type, key, output)]
+    inputs: dict[str, list[tuple[str, str, str]]]  # input -> [(upstream type, key, output)], frame by frame when per-shot
+    frames: tuple[int, ...] = ()  # the frames a per-shot task's inputs hold, in order
 
     @property
     def deps(self) -> list[str]:
@@ -40,6 +52,7 @@ class Task:
 class Plan:
     tasks: dict[str, Task] = field(default_factory=dict)      # by key, upstream first
     keys: dict[int, dict[str, str]] = field(default_factory=dict)  # frame -> node -> key
+    shot_keys: dict[str, str] = field(default_factory=dict)   # per-shot node -> key
     failures: list[NodeFailure] = field(default_factory=list)  # frames that could not be planned
 
 
@@ -47,7 +60,7 @@ class Plan:
 class Outcome:
     key: str
     node: str
-    frame: int
+    frame: int | None
     status: str  # "computed" | "cached" | "failed" | "skipped"
     seconds: float = 0.0
     messages: list[str] = field(default_factory=list)
@@ -56,10 +69,13 @@ class Outcome:
 
 def needed_nodes(shot: Shot) -> list[str]:
     """The nodes the shot's outputs pull on (all nodes when it names no output), upstream first."""
-    if not shot.outputs:
-        return list(shot.nodes)
+    return upstream_of(shot, [o.node for o in shot.outputs]) if shot.outputs else list(shot.nodes)
+
+
+def upstream_of(shot: Shot, paths: list[str]) -> list[str]:
+    """``paths`` and every node they pull on, upstream first."""
     needed: set[str] = set()
-    stack = [o.node for o in shot.outputs]
+    stack = list(paths)
     while stack:
         path = stack.pop()
         if path not in needed:
@@ -68,9 +84,12 @@ def needed_nodes(shot: Shot) -> list[str]:
     return [p for p in shot.nodes if p in needed]
 
 
-def make_plan(shot: Shot, frames: list[int], cache: Cache) -> Plan:
+def make_plan(shot: Shot, frames: list[int], cache: Cache, nodes: list[str] | None = None) -> Plan:
+    """The per-frame tasks of ``frames`` for ``nodes`` (default: the per-frame nodes the
+    shot's outputs need), keyed and deduplicated."""
     plan = Plan()
-    nodes = needed_nodes(shot)
+    if nodes is None:
+        nodes = [p for p in needed_nodes(shot) if not shot.nodes[p].type.per_shot]
     for frame in frames:
         keys: dict[str, str] = {}
         for path in nodes:
@@ -91,27 +110,72 @@ def make_plan(shot: Shot, frames: list[int], cache: Cache) -> Plan:
     return plan
 
 
+def make_shot_plan(shot: Shot, cache: Cache, known: dict[int, dict[str, str]]) -> Plan:
+    """The per-shot tasks, planned after the per-frame ones ran: each per-shot node the
+    shot's outputs need gets one task over the shot's frames whose upstream entries are all
+    committed (frames not rendered yet, or that failed, are left out; a node with no such
+    frame gets no task). ``known`` holds frame keys planned already; the other frames'
+    upstream keys are planned here (a frame that cannot be planned is left out)."""
+    plan = Plan()
+    per_shot = [p for p in needed_nodes(shot) if shot.nodes[p].type.per_shot]
+    if not per_shot:
+        return plan
+    upstream = [p for p in upstream_of(shot, per_shot) if not shot.nodes[p].type.per_shot]
+    frame_keys = {**make_plan(shot, [f for f in shot.frames if f not in known], cache, upstream).keys, **known}
+    for path in per_shot:
+        node = shot.nodes[path]
+        wires = [(name, w, shot.nodes[w.node].type.name) for name, ws in node.wires.items() for w in ws]
+        frames = tuple(f for f in shot.frames if f in frame_keys
+                       and all(cache.lookup(t, frame_keys[f][w.node]) is not None for _, w, t in wires))
+        if not frames:
+            continue
+        inputs = {name: [(t, frame_keys[f][w.node], w.output) for f in frames for n, w, t in wires if n == name]
+                  for name in node.wires}
+        upstream_keys = {name: [f"{f}:{frame_keys[f][w.node]}:{w.output}" for f in frames for n, w, _ in wires if n == name]
+                         for name in node.wires}
+        ingredients, params = node_ingredients(shot, node, None, upstream_keys, cache.digests.digest, frames=list(frames))
+        key = hash_ingredients(ingredients)
+        plan.shot_keys[path] = key
+        plan.tasks.setdefault(key, Task(key, path, node.type.name, None, ingredients, params, inputs, frames))
+    return plan
+
+
+def declared_prims(node_type: type[NodeType], params: dict[str, Any]) -> list[str]:
+    """The prims a node declares it reads: the targets of its ``prim`` parameters."""
+    return [params[p.name] for p in node_type.params if p.type == "prim" and params.get(p.name)]
+
+
 @dataclass
 class Context:
     """The :class:`celtex.graph.declare.ComputeContext` a node's compute sees."""
 
     node_path: str
-    frame: float
+    frame: float | None
+    frames: list[int]
     params: dict[str, Any]
     inputs: dict[str, list[Path]]
     resolution: tuple[int, int]
     _outputs: dict[str, Path]
-    _shot: Shot
+    _stage: Any
     messages: list[str] = field(default_factory=list)
 
     def output(self, name: str) -> Path:
         return self._outputs[name]
 
     def stage(self):
-        return self._shot.stage
+        return self._stage
 
     def log(self, message: str) -> None:
         self.messages.append(message)
+
+
+def compute_context(shot: Shot, task: Task, inputs: dict[str, list[Path]], outputs: dict[str, Path]) -> Context:
+    """What ``task``'s compute is handed: its resolved parameters, its upstream files, where
+    to write, and the shot's stage masked to the prims it declares."""
+    node = shot.nodes[task.node]
+    stage = shot.masked_stage(declared_prims(node.type, task.params))
+    frames = list(task.frames) if task.frame is None else [task.frame]
+    return Context(task.node, task.frame, frames, task.params, inputs, shot.resolution, outputs, stage)
 
 
 def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
@@ -127,7 +191,7 @@ def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
             return Outcome(task.key, task.node, task.frame, "failed", error=failure)
         inputs[name] = [e.files[o] for e, o in entries]
     written = {o.name: cache.temp_path(task.node_type, task.key, o.name, o.extension) for o in node.type.outputs}
-    ctx = Context(task.node, task.frame, task.params, inputs, shot.resolution, written, shot)
+    ctx = compute_context(shot, task, inputs, written)
     start = time.perf_counter()
     try:
         node.type().compute(ctx)
@@ -145,11 +209,12 @@ def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
 def run_serial(shot: Shot, tasks: list[Task], cache: Cache, on_outcome=None,
                upstream: dict[str, Outcome] | None = None) -> dict[str, Outcome]:
     """Run ``tasks`` (upstream first) in order in this process; a task whose upstream failed
-    is skipped. ``upstream`` holds outcomes of tasks run elsewhere; ``on_outcome(outcome)``
+    is skipped. ``upstream`` holds outcomes of tasks run elsewhere (a dependency in neither
+    is an entry committed before, as a per-shot task's earlier frames); ``on_outcome(outcome)``
     sees each outcome as it comes (a progress bar)."""
     outcomes: dict[str, Outcome] = dict(upstream or {})
     for task in tasks:
-        if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
+        if any(d in outcomes and outcomes[d].status in ("failed", "skipped") for d in task.deps):
             outcome = Outcome(task.key, task.node, task.frame, "skipped")
         else:
             outcome = run_task(shot, task, cache)

@@ -2,9 +2,10 @@
 distributed, see farm.py).
 
 Tasks run as soon as their upstream tasks are done; a failed task fails only the tasks that
-need it, so the other frames finish. After the run, terminal outputs are written where the
-shot's ``CeltexOutput`` prims say, and the history that ``--explain`` compares against is
-updated.
+need it, so the other frames finish. Then the nodes that run once per shot (the contact
+sheet) run in this process over every frame whose inputs are in the cache. Terminal outputs
+are written where the shot's ``CeltexOutput`` prims say, and the history that ``--explain``
+compares against is updated.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import Cache
-from .evaluate import Outcome, Plan, Task, make_plan, run_serial, run_task
+from .evaluate import Outcome, Plan, Task, make_plan, make_shot_plan, needed_nodes, run_serial, run_task
 from .farm import run_dask
 from .history import History, explain_change
 from .shot import Shot, load_shot
@@ -32,7 +33,7 @@ class RunReport:
     outcomes: dict[str, Outcome]
     plan: Plan
     written: list[Path] = field(default_factory=list)
-    sheets: list[Path] = field(default_factory=list)
+    shot_outputs: list[Path] = field(default_factory=list)  # written by nodes that run once per shot
     seconds: float = 0.0
 
     @property
@@ -62,17 +63,22 @@ class Progress:
         if not self.enabled:
             return
         c = self.counts
+        when = "once per shot" if outcome.frame is None else f"frame {outcome.frame}"
         text = (f"{self.done}/{self.total} tasks  computed {c['computed']}  cached {c['cached']}"
-                f"  failed {c['failed'] + c['skipped']}  ({outcome.node} frame {outcome.frame})")
+                f"  failed {c['failed'] + c['skipped']}  ({outcome.node} {when})")
         if self.tty:
             filled = int(30 * self.done / max(self.total, 1))
             self.stream.write(f"\r[{'#' * filled}{'.' * (30 - filled)}] {text}\x1b[K")
-            if self.done == self.total:
-                self.stream.write("\n")
         elif (tenth := 10 * self.done // max(self.total, 1)) != self._last_tenth:
             self._last_tenth = tenth
             self.stream.write(text + "\n")
         self.stream.flush()
+
+    def close(self) -> None:
+        """End the bar's line on a terminal."""
+        if self.enabled and self.tty and self.done:
+            self.stream.write("\n")
+            self.stream.flush()
 
 
 _WORKER: dict = {}
@@ -125,12 +131,13 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
 
 def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome], cache: Cache,
                            out_dir: Path | None) -> list[Path]:
-    """Link (or copy) each frame's terminal cache entries to the shot's output paths."""
+    """Link (or copy) each frame's terminal cache entries (and the per-shot nodes' entries) to
+    the shot's output paths."""
     written = []
-    for frame, keys in sorted(plan.keys.items()):
+    for frame, keys in [*sorted(plan.keys.items()), (None, plan.shot_keys)]:
         for out in shot.outputs:
-            key = keys[out.node]
-            if outcomes[key].status not in ("computed", "cached"):
+            key = keys.get(out.node)
+            if key is None or outcomes[key].status not in ("computed", "cached"):
                 continue
             entry = cache.lookup(shot.nodes[out.node].type.name, key)
             dest = shot.output_path(out, frame, out_dir)
@@ -145,35 +152,6 @@ def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome],
     return written
 
 
-def write_sheets(shot: Shot, out_dir: Path | None) -> list[Path]:
-    """Stack every frame's file of each output that names a ``sheet`` into one image, top to
-    bottom in frame order (frames not rendered yet are left out)."""
-    import numpy as np
-    import OpenImageIO as oiio
-
-    written = []
-    for out in (o for o in shot.outputs if o.sheet):
-        frames = [p for f in shot.frames if (p := shot.output_path(out, f, out_dir)).exists()]
-        if not frames:
-            continue
-        images = [oiio.ImageBuf(str(p)).get_pixels(oiio.UINT8) for p in frames]
-        width = max(i.shape[1] for i in images)
-        channels = max(i.shape[2] for i in images)
-        padded = [np.pad(i, ((0, 0), (0, width - i.shape[1]), (0, channels - i.shape[2])), constant_values=255)
-                  for i in images]
-        sheet = np.ascontiguousarray(np.concatenate(padded, axis=0))
-        dest = shot.output_path(out, None, out_dir)
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:8]}{dest.suffix}")
-        buf = oiio.ImageBuf(oiio.ImageSpec(sheet.shape[1], sheet.shape[0], sheet.shape[2], oiio.UINT8))
-        buf.set_pixels(oiio.ROI(), sheet)
-        if not buf.write(str(tmp)):
-            raise OSError(f"cannot write the sheet {dest}: {buf.geterror()}")
-        os.replace(tmp, dest)
-        written.append(dest)
-    return written
-
-
 def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None = 1, out_dir: Path | None = None,
            progress: bool = True, explain=None, scheduler: str | None = None, batch: int | None = None,
            retries: int = 0, sheets: bool = True) -> RunReport:
@@ -182,16 +160,16 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
     Without ``scheduler`` the tasks run in this process or a pool of ``workers`` processes;
     with it on Dask (``"dask"`` for a local cluster, or a scheduler address), ``batch``
     frames per Dask task, a task lost with its worker run again up to ``retries`` times
-    (see :mod:`celtex.graph.farm`).
+    (see :mod:`celtex.graph.farm`). Then, unless ``sheets`` is false (farm tasks, which
+    finish frames on many machines at once), the nodes that run once per shot run here over
+    every frame of the shot whose inputs are in the cache; ``frames`` empty runs only those.
     """
     plan = make_plan(shot, frames, cache)
     history = History(cache.root / "history.sqlite")
-    previous = {}
-    if explain is not None:
-        previous = {(f, n): history.get(str(shot.path), n, f) for f, keys in plan.keys.items() for n in keys}
-        found_before = {k for k in plan.tasks if cache.lookup(plan.tasks[k].node_type, k) is not None}
     tasks = list(plan.tasks.values())
-    bar = Progress(len(tasks), enabled=progress)
+    per_shot = sum(shot.nodes[p].type.per_shot for p in needed_nodes(shot)) if sheets else 0
+    bar = Progress(len(tasks) + per_shot, enabled=progress)
+    found_before = _explained_before(plan, cache, explain)
     start = time.perf_counter()
     if scheduler is not None:
         outcomes = run_dask(shot, plan, cache, bar, scheduler=scheduler, workers=workers, batch=batch, retries=retries)
@@ -201,19 +179,41 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
         outcomes = run_pool(shot, tasks, cache, bar, workers)
     report = RunReport(outcomes, plan)
     report.written = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
-    report.sheets = write_sheets(shot, out_dir) if sheets else []
+    if per_shot:
+        shot_plan = make_shot_plan(shot, cache, plan.keys)
+        found_before |= _explained_before(shot_plan, cache, explain)
+        bar.total -= per_shot - len(shot_plan.tasks)  # a node with no frame in the cache has no task
+        outcomes |= run_serial(shot, list(shot_plan.tasks.values()), cache, bar.update)
+        report.shot_outputs = write_terminal_outputs(shot, shot_plan, outcomes, cache, out_dir)
+        plan.tasks |= shot_plan.tasks
+        plan.shot_keys = shot_plan.shot_keys
+    bar.close()
     if explain is not None:
-        for frame, keys in sorted(plan.keys.items()):
-            for node, key in keys.items():
-                task = plan.tasks[key]
-                status = "found" if key in found_before else outcomes[key].status
-                if status == "computed" and task.frame != frame:
-                    status, why = "shared", f"same key as frame {task.frame} (does not vary in time)"
-                elif status == "computed":
-                    why = explain_change(previous[frame, node], task.ingredients)
-                else:
-                    why = ""
-                explain(f"frame {frame:>4}  {node:<32} {status}{': ' + why if why else ''}")
+        _explain(shot, plan, outcomes, found_before, history, explain)
     history.record(str(shot.path), plan)
     report.seconds = time.perf_counter() - start
     return report
+
+
+def _explained_before(plan: Plan, cache: Cache, explain) -> set[str]:
+    """For ``--explain``: the plan's keys already committed before the run."""
+    if explain is None:
+        return set()
+    return {k for k, t in plan.tasks.items() if cache.lookup(t.node_type, k) is not None}
+
+
+def _explain(shot: Shot, plan: Plan, outcomes: dict[str, Outcome], found_before: set[str], history: History,
+             explain) -> None:
+    """A line per node and frame (and per per-shot node): found, computed and why, or shared."""
+    rows = [(frame, node, key) for frame, keys in sorted(plan.keys.items()) for node, key in keys.items()]
+    for frame, node, key in rows + [(None, node, key) for node, key in plan.shot_keys.items()]:
+        task = plan.tasks[key]
+        status = "found" if key in found_before else outcomes[key].status
+        if status == "computed" and task.frame != frame:
+            status, why = "shared", f"same key as frame {task.frame} (does not vary in time)"
+        elif status == "computed":
+            why = explain_change(history.get(str(shot.path), node, frame), task.ingredients)
+        else:
+            why = ""
+        when = "once/shot " if frame is None else f"frame {frame:>4}"
+        explain(f"{when}  {node:<32} {status}{': ' + why if why else ''}")

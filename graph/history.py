@@ -7,6 +7,10 @@ import sqlite3
 from pathlib import Path
 
 
+#: The frame column of a per-shot node's row.
+SHOT = "shot"
+
+
 class History:
     def __init__(self, db_path: Path) -> None:
         self.db_path = db_path
@@ -17,15 +21,17 @@ class History:
                     "ingredients TEXT, PRIMARY KEY (shot, node, frame))")
         return con
 
-    def get(self, shot: str, node: str, frame: int) -> dict | None:
+    def get(self, shot: str, node: str, frame: int | None) -> dict | None:
+        """The ingredients ``node`` last had at ``frame`` (None: a per-shot node's)."""
         with self._connect() as con:
             row = con.execute("SELECT ingredients FROM evals WHERE shot=? AND node=? AND frame=?",
-                              (shot, node, frame)).fetchone()
+                              (shot, node, SHOT if frame is None else frame)).fetchone()
         return json.loads(row[0]) if row else None
 
     def record(self, shot: str, plan) -> None:
+        keys = [*((frame, keys) for frame, keys in plan.keys.items()), (SHOT, plan.shot_keys)]
         rows = [(shot, node, frame, key, json.dumps(plan.tasks[key].ingredients, sort_keys=True))
-                for frame, keys in plan.keys.items() for node, key in keys.items()]
+                for frame, by_node in keys for node, key in by_node.items()]
         try:
             with self._connect() as con:
                 con.executemany("INSERT OR REPLACE INTO evals VALUES (?, ?, ?, ?, ?)", rows)
@@ -52,4 +58,6 @@ def explain_change(before: dict | None, after: dict) -> str:
             reasons.append(f"upstream of inputs:{name} changed")
     if before.get("frame") != after.get("frame"):
         reasons.append("frame")
+    if before.get("frames") != after.get("frames"):
+        reasons.append(f"frames: {len(before.get('frames') or [])} -> {len(after.get('frames') or [])}")
     return ", ".join(reasons) or "ingredients changed"

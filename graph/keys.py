@@ -2,9 +2,11 @@
 
 A node's key for a frame is the SHA-256 of its type and version, its parameters resolved at
 that frame, the keys of its upstream outputs, the content digests of the external files it
-reads, and the digests of the USD prims it reads (their attribute values at the frame). Not
-its name or prim path, so identical nodes share an entry, and not the frame, unless the
-type is frame-varying: a node whose inputs do not vary in time has one key for the shot.
+reads, and the USD prims it reads (their paths, and their attribute values at the frame:
+a node may write the path, as the warp's over does). Not its own name or prim path, so
+identical nodes share an entry, and not the frame, unless the type is frame-varying: a node
+whose inputs do not vary in time has one key for the shot. A per-shot node's key is over the
+frames it takes and their upstream keys, its parameters resolved once for the shot.
 """
 
 from __future__ import annotations
@@ -59,10 +61,12 @@ def _value_bytes(value: Any) -> bytes:
     return repr(value).encode()
 
 
-def node_ingredients(shot, node, frame: float, upstream: dict[str, list[str]], digest_file) -> tuple[dict, dict]:
+def node_ingredients(shot, node, frame: float | None, upstream: dict[str, list[str]], digest_file, *,
+                     frames: list[int] | None = None) -> tuple[dict, dict]:
     """(ingredients that are hashed, the resolved parameters that compute will see).
 
-    ``upstream`` maps each input to its ``"<key>:<output>"`` strings, in connection order;
+    ``upstream`` maps each input to its ``"<key>:<output>"`` strings, in connection order
+    (for a per-shot node, ``frame`` None, ``"<frame>:<key>:<output>"`` over its ``frames``);
     ``digest_file(path) -> sha256`` digests external files (memoized by the cache).
     """
     params: dict[str, Any] = {}
@@ -74,9 +78,11 @@ def node_ingredients(shot, node, frame: float, upstream: dict[str, list[str]], d
             hashed[p.name] = {"file": digest_file(Path(value))} if value else None
         elif p.type == "prim":
             prim = shot.stage.GetPrimAtPath(value) if value else None
-            hashed[p.name] = {"prim": prim_digest(prim, frame)} if prim else None
+            hashed[p.name] = {"prim": prim_digest(prim, frame), "path": value} if prim else None
         else:
             hashed[p.name] = value
     ingredients = {"type": node.type.name, "version": node.type.version, "params": hashed,
                    "inputs": upstream, "frame": frame if node.type.frame_varying else None}
+    if frames is not None:
+        ingredients["frames"] = frames
     return ingredients, params

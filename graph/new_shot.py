@@ -18,10 +18,10 @@ from .frames import frame_path, parse_frames
 from .registry import registry
 from .shot import ShotError
 
-#: Terminal outputs of a new shot: (CeltexOutput name, node output name, path, sheet).
-OUTPUTS = (("Frame", "frame", "render/frame.####.exr", None),
-           ("Preview", "preview", "render/frame.####.png", None),
-           ("ContactSheet", "row", "render/contact/row.####.png", "render/contact_sheet.png"))
+#: Terminal outputs of a new shot: (CeltexOutput name, node output name, path).
+OUTPUTS = (("Frame", "frame", "render/frame.####.exr"),
+           ("Preview", "preview", "render/frame.####.png"),
+           ("ContactSheet", "sheet", "render/contact_sheet.png"))
 
 
 def _first_prim(path: Path, type_name: str, what: str) -> str:
@@ -83,13 +83,11 @@ def new_shot(shot_dir: Path, *, model: Path, camera: Path, art: str, texture: Pa
                 prim.CreateAttribute(f"inputs:{param.name}", Sdf.ValueTypeNames.Asset).Set(assets[param.name])
         for output in node_type.outputs if node_type else ():
             sources.setdefault(output.name, prim.GetPath().AppendProperty(f"outputs:{output.name}"))
-    for name, output, path, sheet in OUTPUTS:
+    for name, output, path in OUTPUTS:
         if output not in sources:
             continue
         out = stage.DefinePrim(f"/Shot/{name}", "CeltexOutput")
         out.CreateAttribute("path", Sdf.ValueTypeNames.Asset, variability=Sdf.VariabilityUniform).Set(path)
-        if sheet:
-            out.CreateAttribute("sheet", Sdf.ValueTypeNames.Asset, variability=Sdf.VariabilityUniform).Set(sheet)
         out.CreateRelationship("source").SetTargets([sources[output]])
     layer.Save()
     return shot_dir / "shot.usda"

@@ -30,10 +30,9 @@ SHOT_PRIMS = [
       'uniform asset cacheDir (\n        doc = "Cache folder; relative to this layer. Default: .celtex/cache beside the shot layer."\n    )']),
     ("CeltexOutput",
      "A terminal output: the node output named by `source` is also written to `path` "
-     "(#### or %04d replaced by the frame number).",
-     ['uniform asset path (\n        doc = "Frame-numbered output file, relative to the layer that authors it."\n    )',
-      'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )',
-      'uniform asset sheet (\n        doc = "Optional: an image stacking every frame\'s output top to bottom (a contact sheet), written after each render."\n    )']),
+     "(#### or %04d replaced by the frame number; one file for a node that runs once per shot).",
+     ['uniform asset path (\n        doc = "Frame-numbered output file (a once-per-shot node\'s: one file), relative to the layer that authors it."\n    )',
+      'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )']),
 ]
 
 

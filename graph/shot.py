@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from .declare import NodeType, Param
-from .frames import frame_path
+from .frames import frame_path, is_frame_numbered
 from .registry import registry
 
 #: Authored USD types accepted for a declared parameter type.
@@ -59,8 +59,7 @@ class ShotOutput:
     name: str
     node: str
     output: str
-    path: str
-    sheet: str | None = None  # an image stacking every frame's output (a contact sheet)
+    path: str  # one file, without ####, for a per-shot node's output
 
 
 @dataclass
@@ -72,12 +71,14 @@ class Shot:
     cache_dir: Path
     nodes: dict[str, Node]          # topological order: upstream first
     outputs: list[ShotOutput]
+    _masked: dict = field(default_factory=dict, repr=False, compare=False)  # prims -> masked stage
 
     # -- parameters at a frame -------------------------------------------------------------
 
-    def param_value(self, node: Node, param: Param, frame: float) -> Any:
+    def param_value(self, node: Node, param: Param, frame: float | None) -> Any:
         """The parameter's value at ``frame`` as plain Python (assets as absolute paths,
-        frame numbers substituted; prims as their path string; unset means the default)."""
+        frame numbers substituted; prims as their path string; unset means the default).
+        ``frame`` None: the value for the whole shot (a per-shot node's)."""
         from pxr import Usd
 
         if param.type == "prim":
@@ -89,20 +90,35 @@ class Shot:
             value = param.default
             layer_dir = self.path.parent
         else:
-            time = Usd.TimeCode(frame)
+            time = Usd.TimeCode(frame) if frame is not None else Usd.TimeCode.Default()
             value = to_python(attr.Get(time))
             layer_dir = authoring_layer_dir(attr, time)
         if param.type == "asset" and value:
-            value = os.path.normpath(os.path.join(layer_dir, frame_path(str(value), frame)))
+            value = os.path.normpath(os.path.join(layer_dir, frame_path(str(value), frame) if frame is not None else str(value)))
         return value
+
+    def masked_stage(self, prims: list[str]):
+        """The shot's layer stack opened again with only ``prims`` populated (their
+        descendants and ancestors too: ``Usd.StagePopulationMask``), for a compute that
+        declared it reads those prims; opened once per set of prims."""
+        from pxr import Sdf, Usd
+
+        paths = tuple(sorted(set(prims)))
+        if paths not in self._masked:
+            mask = Usd.StagePopulationMask([Sdf.Path(p) for p in paths])
+            stage = Usd.Stage.OpenMasked(self.stage.GetRootLayer(), self.stage.GetSessionLayer(),
+                                         self.stage.GetPathResolverContext(), mask)
+            stage.SetInterpolationType(self.stage.GetInterpolationType())
+            self._masked[paths] = stage
+        return self._masked[paths]
 
     def time_varying_params(self, node: Node) -> list[str]:
         return [p.name for p in node.type.params if p.type != "prim"
                 and (a := node.prim.GetAttribute(f"inputs:{p.name}")) and a.GetNumTimeSamples() > 1]
 
     def output_path(self, out: ShotOutput, frame: float | None, out_dir: Path | None = None) -> Path:
-        """Where a terminal output goes for ``frame`` (its sheet when ``frame`` is None)."""
-        path = frame_path(out.path, frame) if frame is not None else out.sheet
+        """Where a terminal output goes for ``frame`` (``frame`` None: a per-shot node's output)."""
+        path = frame_path(out.path, frame) if frame is not None else out.path
         if out_dir is not None:
             path = os.path.join(out_dir, os.path.relpath(path, self.path.parent))
         return Path(path)
@@ -194,12 +210,18 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
         if not asset or not asset.path:
             problems.append(f"{where}.path is empty")
             continue
-        sheet_attr = child.GetAttribute("sheet")
-        sheet = sheet_attr.Get() if sheet_attr and sheet_attr.HasAuthoredValue() else None
-        outputs.append(ShotOutput(
-            child.GetName(), node_path, output,
-            os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), asset.path),
-            os.path.join(authoring_layer_dir(sheet_attr, Usd.TimeCode.Default()), sheet.path) if sheet and sheet.path else None))
+        sheet = child.GetAttribute("sheet")
+        if sheet and sheet.HasAuthoredValue():
+            problems.append(f"{where}.sheet: contact sheets are a node now: connect a contact_sheet node's inputs:rows "
+                            f"to the rows and give its outputs:sheet a CeltexOutput of its own (as nodes/standard_graph.usda "
+                            f"and the sample shots do)")
+            continue
+        if node.type.per_shot and is_frame_numbered(asset.path):
+            problems.append(f"{where}.path: {asset.path} is frame-numbered, but {node_path} runs once per shot: "
+                            "its output is one file")
+            continue
+        outputs.append(ShotOutput(child.GetName(), node_path, output,
+                                  os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), asset.path)))
     if problems:
         raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
     order = _topological_order(resolved)
@@ -275,6 +297,10 @@ def _resolve_wires(node: Node, nodes: dict, reg) -> list[str]:
                 problems.append(f"{where}: connection to missing output {src}")
                 continue
             kind = outs[out[len("outputs:"):]].kind
+            if up_type.per_shot:
+                problems.append(f"{where}: {src} is the output of a node that runs once per shot, after every frame; "
+                                "only a CeltexOutput may take it")
+                continue
             if not inp.takes(kind):
                 problems.append(f"{where} takes {inp.kinds_text}, but is connected to {src}, which is {kind}")
                 continue

@@ -12,7 +12,7 @@ from pathlib import Path
 def register(registry) -> None:
     """Register celtex's own node types with the engine's registry."""
     from celtex.nodes.composite import CompositeNode, PreviewNode
-    from celtex.nodes.contact_sheet import ContactRowNode
+    from celtex.nodes.contact_sheet import ContactRowNode, ContactSheetNode
     from celtex.nodes.fit import FitNode
     from celtex.nodes.ghostbust import GhostbustNode
     from celtex.nodes.render import RenderNode
@@ -23,6 +23,6 @@ def register(registry) -> None:
     from celtex.nodes.warp import WarpNode
 
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
-                      WarpNode, RenderNode, CompositeNode, PreviewNode, ContactRowNode):
+                      WarpNode, RenderNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
         registry.register(node_type)
     registry.standard_graph = Path(__file__).resolve().parent / "standard_graph.usda"

@@ -1,9 +1,11 @@
 """Contact sheets: per frame, the drawing | the model with its markers | the warped textured
 model | the final frame, side by side, so an artist reviews a shot at a glance.
 
-:class:`ContactRowNode` makes one frame's row (a PNG); :func:`assemble_contact_sheet` stacks
-the rows of a shot's frames into one sheet (``celtex render`` does it when the shot has an
-output fed by a contact_row node).
+:class:`ContactRowNode` makes one frame's row (a PNG), scaled by OpenImageIO's filtered
+resize; :class:`ContactSheetNode` runs once per shot, after the rows, and stacks the rows of
+every frame in the cache top to bottom (:func:`stack_rows`). The sheet is cached like any
+entry: keyed by its frames and their rows' keys, it is stacked again only when a row changed
+or a frame was added.
 """
 
 from __future__ import annotations
@@ -15,8 +17,8 @@ import numpy as np
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.composite import over, preview
-from celtex.nodes.imageio import ImageReadError, read_image, write_png8
-from celtex.nodes.kinds import BEAUTY, CONTACT_ROW, FRAME, INK, MARKERS, UV_IMAGE
+from celtex.nodes.imageio import ImageReadError, read_image, resize, write_png8
+from celtex.nodes.kinds import BEAUTY, CONTACT_ROW, CONTACT_SHEET, FRAME, INK, MARKERS, UV_IMAGE
 from celtex.nodes.node_io import read_marker_layer, read_passes
 
 MODEL_MARKER_COLOUR = (0.9, 0.1, 0.1)
@@ -80,11 +82,29 @@ def contact_row(panels: Sequence[np.ndarray], *, gap: int = 4) -> np.ndarray:
     return np.concatenate(row[:-1], axis=1)
 
 
+def scaled(image: np.ndarray, scale: float) -> np.ndarray:
+    """``image`` (H, W, C) resized to ``(round(H scale), round(W scale))`` (at least 1 px), by
+    a filtered resize; unchanged at scale 1."""
+    if scale == 1.0:
+        return image
+    height, width = image.shape[:2]
+    return resize(image, max(1, round(width * scale)), max(1, round(height * scale)))
+
+
+def stack_rows(rows: Sequence[np.ndarray]) -> np.ndarray:
+    """Rows (H_i, W_i, C_i) top to bottom in the order given; narrower rows (and rows with
+    fewer channels) are padded with white."""
+    width = max(r.shape[1] for r in rows)
+    channels = max(r.shape[2] for r in rows)
+    return np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, channels - r.shape[2])), constant_values=1.0)
+                           for r in rows], axis=0)
+
+
 class ContactRowNode(NodeType):
     """One frame's row of a contact sheet, for review."""
 
     name = "contact_row"
-    version = 2  # 2: several layers' uv-images and model markers
+    version = 3  # 2: several layers' uv-images and model markers; 3: a filtered resize to the exact scale
     doc = "Drawing | model with model (red) and drawing (blue) markers | warped textured model | final frame."
     inputs = (
         Input("ink", INK, "the drawing's ink matte"),
@@ -118,9 +138,23 @@ class ContactRowNode(NodeType):
             beauty = over(np.stack([layer.channel(c) for c in "RGBA"], axis=-1), beauty)
         warped, final = on_grey(preview(beauty)), on_grey(preview(frame))
         row = contact_row([drawing, model, warped, final])
-        scale = ctx.params["scale"]
-        if scale < 1.0:
-            step = int(round(1 / scale))
-            row = row[::step, ::step]
-        write_png8(ctx.output("row"), row)
+        write_png8(ctx.output("row"), scaled(row, ctx.params["scale"]))
+
+
+class ContactSheetNode(NodeType):
+    """A shot's contact sheet: the rows of its frames, once per shot, after them."""
+
+    name = "contact_sheet"
+    version = 1
+    per_shot = True
+    doc = "Stack the contact rows of every frame in the cache, top to bottom in frame order."
+    inputs = (Input("rows", CONTACT_ROW, "each frame's contact row"),)
+    outputs = (Output("sheet", CONTACT_SHEET, "the rows top to bottom, frames not rendered yet left out"),)
+
+    def compute(self, ctx) -> None:
+        try:
+            rows = [read_image(path).pixels for path in ctx.inputs["rows"]]
+        except ImageReadError as exc:
+            raise BadInput(exc.message, file=str(exc.path)) from None
+        write_png8(ctx.output("sheet"), stack_rows(rows))
 

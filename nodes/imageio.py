@@ -31,6 +31,7 @@ __all__ = [
     "ImageReadError",
     "ImageWriteError",
     "read_image",
+    "resize",
     "write_exr",
     "write_png8",
 ]
@@ -290,3 +291,19 @@ def write_png8(path: str | Path, pixels: np.ndarray) -> None:
         spec.alpha_channel = nchannels - 1
         spec.attribute("oiio:UnassociatedAlpha", 1)
     _write(path, spec, encoded)
+
+
+def resize(pixels: np.ndarray, width: int, height: int) -> np.ndarray:
+    """``pixels`` ``(H, W, C)`` resampled to ``(height, width, C)`` by OpenImageIO's filtered
+    resize (``ImageBufAlgo.resize``, its default filter for the scale): a shrink averages
+    what it drops instead of aliasing it, as taking every n-th pixel would."""
+    pixels = np.ascontiguousarray(pixels, dtype=np.float32)
+    if pixels.ndim != 3 or width < 1 or height < 1:
+        raise ValueError(f"resize takes (H, W, C) pixels to a positive size, got {pixels.shape} -> {width}x{height}")
+    channels = pixels.shape[2]
+    source = oiio.ImageBuf(oiio.ImageSpec(pixels.shape[1], pixels.shape[0], channels, oiio.FLOAT))
+    source.set_pixels(oiio.ROI(), pixels)
+    result = oiio.ImageBufAlgo.resize(source, roi=oiio.ROI(0, width, 0, height, 0, 1, 0, channels))
+    if result.has_error:
+        raise ValueError(f"resize to {width}x{height} failed: {result.geterror()}")
+    return result.get_pixels(oiio.FLOAT).reshape(height, width, channels)

@@ -233,12 +233,13 @@ def _read_texture(path: str, what: str) -> np.ndarray:
 
 
 def stage_with_warp(shot_stage, warp_layer_path):
-    """The shot stage with the warp's layer (an over of the model's points) on top."""
+    """The shot stage with the warp's layer (an over of the model's points) on top, masked as
+    the shot stage is (compute sees only the prims it declared)."""
     from pxr import Sdf, Usd
 
     root = Sdf.Layer.CreateAnonymous(".usda")
     root.subLayerPaths = [str(warp_layer_path), shot_stage.GetRootLayer().identifier]
-    return Usd.Stage.Open(root)
+    return Usd.Stage.OpenMasked(root, shot_stage.GetPopulationMask())
 
 
 class RenderNode(NodeType):

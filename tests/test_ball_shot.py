@@ -108,8 +108,8 @@ def test_a_damaged_scan_fails_its_frame_naming_node_frame_and_file(ball, capsys,
 
 def test_the_contact_sheet_stacks_one_row_per_rendered_frame(ball, capsys):
     assert main(["render", str(ball), "--frames", "1-2", "--quiet"]) == 0
-    row = read_image(ball.parent / "render" / "contact" / "ball_row.0001.png")
     sheet = read_image(ball.parent / "render" / "ball_contact_sheet.png")
-    assert row.pixels.shape[1] == 4 * 480 + 3 * 4  # four panels and their gaps
-    assert sheet.pixels.shape[:2] == (2 * row.pixels.shape[0], row.pixels.shape[1])
-    assert "contact sheet:" in capsys.readouterr().out
+    assert sheet.pixels.shape[:2] == (2 * 320, 4 * 480 + 3 * 4)  # two rows of four panels and their gaps
+    assert "once per shot: " in capsys.readouterr().out
+    assert main(["render", str(ball), "--frames", "3", "--quiet"]) == 0  # frames 1-2 are in the cache
+    assert read_image(ball.parent / "render" / "ball_contact_sheet.png").pixels.shape[0] == 3 * 320

@@ -85,6 +85,19 @@ def test_toy_shot_on_dask_gives_the_pool_keys_files_and_summary(tmp_path, cluste
     assert code == 0 and all(line.endswith("cached") for line in summary)
 
 
+def test_a_node_that_runs_once_per_shot_runs_once_after_the_frames_on_dask(tmp_path, cluster, capsys):
+    address, _ = cluster
+    shots = {name: write_toy_shot(tmp_path / name, frames=4, per_shot=True) for name in ("pool", "dask")}
+    summaries = {}
+    for name, extra in (("pool", ["--workers", "2"]), ("dask", ["--scheduler", address, "--batch", "2"])):
+        code, summaries[name], err = render(shots[name], capsys, *extra)
+        assert code == 0, err
+    assert "  /Graph/Total                     1 computed" in summaries["dask"]
+    assert summaries["dask"] == summaries["pool"]
+    assert files(shots["dask"]) == files(shots["pool"])
+    assert json.loads((shots["dask"].parent / "render/toy_total.json").read_text())["frames"] == [1, 2, 3, 4]
+
+
 def test_ball_on_dask_in_batches_is_byte_identical_to_the_pool(tmp_path, cluster, capsys):
     address, _ = cluster
     shots = {}

@@ -78,6 +78,20 @@ class ToySum(NodeType):
         ctx.output("frame").write_text(json.dumps({"frame": ctx.frame}))
 
 
+class ToyTotal(NodeType):
+    name = "toy_total"
+    version = 1
+    doc = "Once per shot: the sum of its input over the frames in the cache, and which frames."
+    per_shot = True
+    inputs = (Input("items", NUMBER, "one number a frame"),)
+    params = (Param("offset", "float", 0.0, "added to the sum", animatable=False),)
+    outputs = (Output("data", NUMBER, "the sum and the frames it is over"),)
+
+    def compute(self, ctx):
+        total = sum(item["value"] for item in _read(ctx.inputs["items"])) + ctx.params["offset"]
+        ctx.output("data").write_text(json.dumps({"value": total, "frames": ctx.frames}))
+
+
 def register(registry):
-    for t in (ToySource, ToyScale, ToySum):
+    for t in (ToySource, ToyScale, ToySum, ToyTotal):
         registry.register(t)

@@ -3,7 +3,9 @@
 shot.usda (CeltexShot, frame range, output) sublayers graph.usda, whose graph is::
 
     Source --data--> Scale --data--> Sum --data--> output render/toy.####.json
-    Source2 -------------------------^
+    Source2 -------------------------^      `--data--> Total --> render/toy_total.json (per_shot=True)
+
+``Total`` runs once per shot, over the frames whose ``Sum`` is in the cache.
 """
 
 from pathlib import Path
@@ -22,8 +24,23 @@ def CeltexShot "Shot"
     {{
         uniform asset path = @render/toy.####.json@
         rel source = </Graph/Sum.outputs:data>
-    }}
+    }}{total_output}
 }}
+"""
+
+TOTAL_OUTPUT = """
+    def CeltexOutput "Total"
+    {
+        uniform asset path = @render/toy_total.json@
+        rel source = </Graph/Total.outputs:data>
+    }"""
+
+TOTAL_NODE = """    def "Total"
+    {
+        uniform token node:type = "toy_total"
+        token inputs:items.connect = </Graph/Sum.outputs:data>
+        token outputs:data
+    }
 """
 
 GRAPH = """#usda 1.0
@@ -59,17 +76,18 @@ def Scope "Graph"
         token outputs:data
         token outputs:frame
     }}
-}}
+{total_node}}}
 """
 
 
 def write_toy_shot(folder: Path, *, frames: int = 4, fail_frame: int = -1, sleep: float = 0.0,
-                   samples: dict[int, float] | None = None) -> Path:
+                   samples: dict[int, float] | None = None, per_shot: bool = False) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "data").mkdir(exist_ok=True)
     (folder / "data" / "in.txt").write_text("hello")
     samples = samples or {f: 10.0 * f for f in range(1, frames + 1)}
     text = ", ".join(f"{f}: {v}" for f, v in sorted(samples.items()))
-    (folder / "graph.usda").write_text(GRAPH.format(samples=text, fail_frame=fail_frame, sleep=sleep))
-    (folder / "shot.usda").write_text(SHOT.format(end=frames))
+    (folder / "graph.usda").write_text(GRAPH.format(samples=text, fail_frame=fail_frame, sleep=sleep,
+                                                    total_node=TOTAL_NODE if per_shot else ""))
+    (folder / "shot.usda").write_text(SHOT.format(end=frames, total_output=TOTAL_OUTPUT if per_shot else ""))
     return folder / "shot.usda"

@@ -471,6 +471,8 @@ def write_graph() -> None:
               "token inputs:drawing_markers.connect = </Graph/FitDrawing.outputs:markers>\n"
               f"token inputs:layers.connect = [{renders}]\n"
               "token inputs:frame.connect = </Graph/Composite.outputs:frame>\ntoken outputs:row"),
+        _node("ContactSheet", "contact_sheet", "token inputs:rows.connect = </Graph/ContactRow.outputs:row>\n"
+              "token outputs:sheet"),
     ]
     doc = ("The fish's graph (paper §7, Figure 15): its body, three fins and two eyes rendered as\n"
            "    separate layers that share one drawing; written by make_shot.py. The model prims are\n"
