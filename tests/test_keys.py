@@ -1,72 +1,64 @@
-"""Cache keys: every declared parameter and input of every registered node type enters the
-key (Gaffer's assertHashesValid), and nothing else does."""
+"""Cache keys and what compute sees, for every registered node type (Gaffer's
+assertHashesValid, tests/hashes_valid.py): each declared parameter, input and read prim
+changes the key; nothing undeclared does, and compute does not see it. A node type that reads
+a prim it never declared is refused by the same check."""
 
-import hashlib
-from pathlib import Path
+import shutil
 
 import pytest
 from pxr import Sdf, Usd
+from hashes_valid import check_hashes_valid
+from sample_shots import copy_sample_shot
+from toy_nodes import ToyPeek, ToyPeekAround
+from toy_shot import write_toy_shot
 
-from celtex.graph.keys import hash_ingredients, node_ingredients
+from celtex.graph.cache import Cache
+from celtex.graph.cli import main
+from celtex.graph.evaluate import make_plan, make_shot_plan
 from celtex.graph.registry import registry
-from celtex.graph.shot import Node, Shot
+from celtex.graph.shot import Node, load_shot
 
 
-def _perturbed(p):
-    d = p.default
-    lo, hi = p.range or (None, None)
-    if p.type == "bool":
-        return not d
-    if p.type in ("int", "float", "double"):
-        step = 1 if p.type == "int" else 0.5 * (abs(d) or 1.0)
-        new = d + step
-        if hi is not None and new > hi:
-            new = d - step if lo is None or d - step >= lo else (lo + hi) / 2
-        return type(d)(new)
-    if p.type == "token" and p.choices:
-        return next(c for c in p.choices if c != d)
-    if p.type in ("string", "token"):
-        return (d or "") + "x"
-    if p.type in ("int2", "float2", "float3", "color3f"):
-        return (d[0] + 1, *d[1:])
-    if p.type.endswith("[]"):
-        return list(d) + [list(d)[-1] if d else ("x" if p.type in ("string[]", "token[]") else 1)]
-    raise AssertionError(f"no perturbation for {p.type}")
+@pytest.fixture(scope="module")
+def shots(tmp_path_factory):
+    """The ball (every celtex node type) and the toy shot (every toy type), frames 1-2
+    rendered: their tasks for frame 1, and their per-shot tasks, by node type."""
+    folder = tmp_path_factory.mktemp("shots")
+    tasks = {}
+    for path in (copy_sample_shot("ball", folder), write_toy_shot(folder / "toy", frames=2, per_shot=True)):
+        assert main(["render", str(path), "--frames", "1-2", "--quiet"]) == 0
+        shot = load_shot(path)
+        cache = Cache(shot.cache_dir)
+        planned = [*make_plan(shot, [1], cache).tasks.values(), *make_shot_plan(shot, cache, {}).tasks.values()]
+        for task in planned:
+            tasks.setdefault(task.node_type, (shot, cache, task))
+    yield tasks
+    shutil.rmtree(folder)
 
 
-def _key(node_type, tmp_path: Path, perturb: str | None) -> str:
-    stage = Usd.Stage.CreateInMemory()
-    for name, value in (("A", 1.0), ("B", 2.0)):
-        stage.DefinePrim(f"/{name}", "Xform").CreateAttribute("weight", Sdf.ValueTypeNames.Float).Set(value)
-    prim = stage.DefinePrim("/N")
-    prim.CreateAttribute("node:type", Sdf.ValueTypeNames.Token).Set(node_type.name)
-    for n, text in (("a.txt", "one"), ("b.txt", "two")):
-        (tmp_path / n).write_text(text)
-    for p in node_type.params:
-        changed = p.name == perturb
-        if p.type == "prim":
-            prim.CreateRelationship(f"inputs:{p.name}").SetTargets(["/B" if changed else "/A"])
-        elif p.type == "asset":
-            prim.CreateAttribute(f"inputs:{p.name}", Sdf.ValueTypeNames.Asset).Set(
-                Sdf.AssetPath(str(tmp_path / ("b.txt" if changed else "a.txt"))))
-        elif changed:
-            prim.CreateAttribute(f"inputs:{p.name}", Sdf.ValueTypeNames.Find(p.type)).Set(_perturbed(p))
-    shot = Shot(tmp_path / "shot.usda", stage, [1], (8, 8), tmp_path, {}, [])
-    node = Node("/N", node_type, prim)
-    upstream = {i.name: [("1" if i.name == perturb else "0") * 32 + ":out"] for i in node_type.inputs}
-    ingredients, _ = node_ingredients(shot, node, 1.0, upstream,
-                                      lambda path: hashlib.sha256(path.read_bytes()).hexdigest())
-    return hash_ingredients(ingredients)
+@pytest.mark.parametrize("node_type", registry().names())
+def test_every_node_type_keys_what_it_reads_and_reads_only_what_it_declares(node_type, shots, tmp_path):
+    assert node_type in shots, f"no node of type {node_type} in the test shots: add one to check it"
+    check_hashes_valid(*shots[node_type], tmp_path)
 
 
-CASES = [(t, name) for t in registry().types() for name in [p.name for p in t.params] + [i.name for i in t.inputs]]
-
-
-@pytest.mark.parametrize("node_type, name", CASES, ids=[f"{t.name}.{n}" for t, n in CASES])
-def test_every_parameter_and_input_changes_the_key(node_type, name, tmp_path):
-    assert _key(node_type, tmp_path, name) != _key(node_type, tmp_path, None)
-
-
-@pytest.mark.parametrize("node_type", registry().types(), ids=lambda t: t.name)
-def test_the_key_is_stable_and_ignores_the_prim_path(node_type, tmp_path):
-    assert _key(node_type, tmp_path, None) == _key(node_type, tmp_path, None)
+@pytest.mark.parametrize("bad, failure", [
+    (ToyPeek, "toy_peek: compute failed on the stage masked to its declared prims []"),
+    (ToyPeekAround, "toy_peek_around: compute failed when the prims it does not declare are blocked"),
+], ids=["through-its-stage", "around-its-stage"])
+def test_the_check_refuses_a_node_that_reads_a_prim_it_never_declared(bad, failure, shots, tmp_path):
+    shot, cache, _ = shots["toy_source"]
+    layer = Sdf.Layer.CreateAnonymous("peek.usda")  # the bad node's prim, in a layer of its own
+    authoring = Usd.Stage.Open(layer)
+    authoring.DefinePrim("/Peek").CreateAttribute("node:type", Sdf.ValueTypeNames.Token).Set(bad.name)
+    root = shot.stage.GetRootLayer()
+    root.subLayerPaths.append(layer.identifier)
+    try:
+        shot.nodes["/Peek"] = Node("/Peek", bad, shot.stage.GetPrimAtPath("/Peek"))
+        (task,) = make_plan(shot, [1], cache, ["/Peek"]).tasks.values()
+        with pytest.raises(AssertionError) as raised:
+            check_hashes_valid(shot, cache, task, tmp_path)
+        assert str(raised.value).startswith(failure)
+    finally:
+        del shot.nodes["/Peek"]
+        root.subLayerPaths.remove(layer.identifier)

@@ -92,6 +92,35 @@ class ToyTotal(NodeType):
         ctx.output("data").write_text(json.dumps({"value": total, "frames": ctx.frames}))
 
 
+class ToyPeek(NodeType):
+    """Deliberately bad, and never registered: reads the Source node's value, a prim it does
+    not declare, from the stage it is handed (tests/test_keys.py shows the check refuses it)."""
+
+    name = "toy_peek"
+    version = 1
+    doc = "Reads /Graph/Source.inputs:value without declaring it."
+    outputs = (Output("data", NUMBER, "the value it read"),)
+
+    def stage(self, ctx):
+        return ctx.stage()
+
+    def compute(self, ctx):
+        stage = self.stage(ctx)
+        value = stage.GetPrimAtPath("/Graph/Source").GetAttribute("inputs:value").Get()
+        ctx.output("data").write_text(json.dumps({"value": value}))
+
+
+class ToyPeekAround(ToyPeek):
+    """Worse, and never registered: opens the shot's layers again, around the masked stage."""
+
+    name = "toy_peek_around"
+
+    def stage(self, ctx):
+        from pxr import Usd
+
+        return Usd.Stage.Open(ctx.stage().GetRootLayer())
+
+
 def register(registry):
     for t in (ToySource, ToyScale, ToySum, ToyTotal):
         registry.register(t)
