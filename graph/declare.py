@@ -5,18 +5,30 @@ its wired ``inputs`` (:class:`Input`), its ``params`` (:class:`Param`), its ``ou
 (:class:`Output`), what it reads from outside the shot (``environment``, :class:`Environment`),
 whether it is ``frame_varying``, and a ``version``. From that single
 declaration celtex derives the USD codeless schema (``celtex schema``), the validation of
-a shot's parameters, the ``celtex nodes`` listing, and the cache key (Gaffer's habit: the
-hash appends exactly what compute reads, so dependencies can never go stale).
+a shot's parameters and wires, the ``celtex nodes`` listing, and the cache key (Gaffer's
+habit: the hash appends exactly what compute reads, so dependencies can never go stale).
+
+Every output says what it carries with a :class:`WireKind` (ink, chains, markers, ...: what
+the file means, and its file format), and every input the kinds it takes; a wire between
+kinds that do not match is an invalid shot, found when it is loaded. Two outputs of the same
+file format are not interchangeable (a silhouette's pixel chains are no warped mesh, though
+both are USD layers), so the kind, not the format, decides.
+
+A node type runs per frame, unless it is declared ``per_shot``: then it runs once per shot,
+after its per-frame inputs, over every frame whose inputs are in the cache (the contact
+sheet; later anything that needs the sequence). Its inputs come from per-frame nodes, one
+file per frame, and its parameters hold for the whole shot.
 
 ``compute(ctx)`` receives a :class:`ComputeContext`: resolved parameter values, the paths
-of the upstream files on its wires, and a path to write each output to.
+of the upstream files on its wires, a path to write each output to, and the shot's stage
+masked to the prims its ``prim`` parameters name.
 """
 
 from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Protocol
 
@@ -28,7 +40,7 @@ PARAM_TYPES = {
     "prim",
 }
 
-#: File kinds a node can emit or take on a wire, with the extension of their cache entries.
+#: File formats a wire can carry, with the extension of their cache entries.
 FILE_KINDS = {"exr": ".exr", "usd": ".usda", "png": ".png", "json": ".json"}
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -57,11 +69,33 @@ class Param:
 
 
 @dataclass(frozen=True)
-class Input:
-    """A wire: an ``inputs:<name>`` attribute connected to an upstream ``outputs:*``."""
+class WireKind:
+    """What a wire carries: a name saying what the file means (``chains``, ``markers``) and
+    its file ``format`` (a key of :data:`FILE_KINDS`). Declared once (celtex's own in
+    :mod:`celtex.nodes.kinds`) and named by the outputs that write it and the inputs that
+    take it; kinds are equal by name and format."""
 
     name: str
-    kind: str
+    format: str
+    doc: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        if not _NAME.match(self.name):
+            raise ValueError(f"wire kind name {self.name!r} is not an identifier")
+        if self.format not in FILE_KINDS:
+            raise ValueError(f"wire kind {self.name!r}: unknown file format {self.format!r}; one of {sorted(FILE_KINDS)}")
+
+    def __str__(self) -> str:
+        return f"{self.name} ({self.format})"
+
+
+@dataclass(frozen=True)
+class Input:
+    """A wire: an ``inputs:<name>`` attribute connected to an upstream ``outputs:*`` of one of
+    the ``kinds`` it takes (one :class:`WireKind`, or a tuple of them)."""
+
+    name: str
+    kinds: WireKind | tuple[WireKind, ...]
     doc: str
     optional: bool = False
     multiple: bool = False  # several ordered connections (e.g. composite's layers)
@@ -69,27 +103,41 @@ class Input:
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
             raise ValueError(f"input name {self.name!r} is not an identifier")
-        if self.kind not in FILE_KINDS:
-            raise ValueError(f"input {self.name!r}: unknown file kind {self.kind!r}; one of {sorted(FILE_KINDS)}")
+        kinds = (self.kinds,) if isinstance(self.kinds, WireKind) else tuple(self.kinds)
+        if not kinds or not all(isinstance(k, WireKind) for k in kinds):
+            raise ValueError(f"input {self.name!r}: kinds must be one WireKind or a tuple of them, got {self.kinds!r}")
+        object.__setattr__(self, "kinds", kinds)
+
+    def takes(self, kind: WireKind) -> bool:
+        return kind in self.kinds
+
+    @property
+    def kinds_text(self) -> str:
+        return " or ".join(str(k) for k in self.kinds)
 
 
 @dataclass(frozen=True)
 class Output:
-    """A file the node writes: an ``outputs:<name>`` attribute others connect to."""
+    """A file the node writes, of one :class:`WireKind`: an ``outputs:<name>`` attribute
+    others connect to."""
 
     name: str
-    kind: str
+    kind: WireKind
     doc: str
 
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
             raise ValueError(f"output name {self.name!r} is not an identifier")
-        if self.kind not in FILE_KINDS:
-            raise ValueError(f"output {self.name!r}: unknown file kind {self.kind!r}; one of {sorted(FILE_KINDS)}")
+        if not isinstance(self.kind, WireKind):
+            raise ValueError(f"output {self.name!r}: kind must be a WireKind, got {self.kind!r}")
+
+    @property
+    def format(self) -> str:
+        return self.kind.format
 
     @property
     def extension(self) -> str:
-        return FILE_KINDS[self.kind]
+        return FILE_KINDS[self.kind.format]
 
 
 @dataclass(frozen=True)
@@ -107,16 +155,18 @@ class ComputeContext(Protocol):
     """What a node's ``compute`` sees (implemented by the engine)."""
 
     node_path: str
-    frame: float
+    frame: float | None              # None for a per-shot node
+    frames: list[int]                # [frame]; a per-shot node's: the frames its inputs hold
     params: dict[str, Any]           # resolved at the frame; assets as absolute Paths
-    inputs: dict[str, list[Path]]    # upstream files per wire, in connection order
+    inputs: dict[str, list[Path]]    # upstream files per wire, in connection order (per-shot: one a frame)
     resolution: tuple[int, int]      # the shot's (width, height)
 
     def output(self, name: str) -> Path:
         """Where to write output ``name`` (a temporary file the engine commits)."""
 
     def stage(self):
-        """The composed shot stage (``Usd.Stage``), for ``prim`` parameters."""
+        """The shot stage (``Usd.Stage``) masked to the prims the ``prim`` parameters name:
+        nothing else is on it, since nothing else is in the key."""
 
     def log(self, message: str) -> None:
         """Report something worth a user's attention (shown with node and frame)."""
@@ -133,6 +183,7 @@ class NodeType:
     outputs: ClassVar[tuple[Output, ...]] = ()
     environment: ClassVar[tuple[Environment, ...]] = ()
     frame_varying: ClassVar[bool] = False
+    per_shot: ClassVar[bool] = False  # runs once per shot, after the frames its inputs come from
 
     def compute(self, ctx: ComputeContext) -> None:
         raise NotImplementedError
@@ -169,16 +220,28 @@ class NodeType:
             raise ValueError(f"node type {cls.name!r}: outputs must be non-empty and unique")
         if not isinstance(cls.version, int) or cls.version < 1:
             raise ValueError(f"node type {cls.name!r}: version must be a positive int")
+        if cls.per_shot:
+            why = ("it cannot also be frame_varying" if cls.frame_varying else
+                   "its inputs take one connection each" if any(i.multiple for i in cls.inputs) else
+                   "its parameters hold for the shot: declare them animatable=False, and no prim"
+                   if any(p.animatable or p.type == "prim" for p in cls.params) else "")
+            if why:
+                raise ValueError(f"node type {cls.name!r} runs once per shot: {why}")
+
+
+def running(t: type[NodeType]) -> str:
+    """``", frame-varying"``, ``", once per shot"`` or nothing: how often the type runs."""
+    return ", once per shot" if t.per_shot else ", frame-varying" if t.frame_varying else ""
 
 
 def describe(t: type[NodeType]) -> str:
     """Text for ``celtex nodes``: one node type with its whole interface."""
-    out = [f"{t.name} (v{t.version}{', frame-varying' if t.frame_varying else ''}) — USD type {t.schema_name()}"]
+    out = [f"{t.name} (v{t.version}{running(t)}) — USD type {t.schema_name()}"]
     if t.doc:
         out.append("    " + t.doc.strip().splitlines()[0])
     for i in t.inputs:
         extra = (", optional" if i.optional else "") + (", several" if i.multiple else "")
-        out.append(f"  input  {i.name:<18} {i.kind}{extra}: {i.doc}")
+        out.append(f"  input  {i.name:<18} {i.kinds_text}{extra}: {i.doc}")
     for p in t.params:
         bits = [p.type, f"default {p.default!r}"]
         if p.range:

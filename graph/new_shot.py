@@ -29,10 +29,10 @@ from .provenance import stamp_layer
 from .registry import registry
 from .shot import ShotError, prepare_usd
 
-#: Terminal outputs of a new shot: (CeltexOutput name, node output name, path, sheet).
-OUTPUTS = (("Frame", "frame", "render/frame.####.exr", None),
-           ("Preview", "preview", "render/frame.####.png", None),
-           ("ContactSheet", "row", "render/contact/row.####.png", "render/contact_sheet.png"))
+#: Terminal outputs of a new shot: (CeltexOutput name, node output name, path).
+OUTPUTS = (("Frame", "frame", "render/frame.####.exr"),
+           ("Preview", "preview", "render/frame.####.png"),
+           ("ContactSheet", "sheet", "render/contact_sheet.png"))
 
 
 def _first_prim(path: Path, type_name: str, what: str) -> str:
@@ -106,13 +106,11 @@ def new_shot(shot_dir: Path, *, model: Path, camera: Path, art: str, texture: Pa
             sources.setdefault(output.name, prim.GetPath().AppendProperty(f"outputs:{output.name}"))
         if node_type and layer.GetPrimAtPath(prim.GetPath()):  # an override written for this version
             prim.GetAttribute("node:typeVersion").Set(node_type.version)
-    for name, output, path, sheet in OUTPUTS:
+    for name, output, path in OUTPUTS:
         if output not in sources:
             continue
         out = stage.DefinePrim(f"/Shot/{name}", "CeltexOutput")
         out.CreateAttribute("path", Sdf.ValueTypeNames.String, variability=Sdf.VariabilityUniform).Set(path)
-        if sheet:
-            out.CreateAttribute("sheet", Sdf.ValueTypeNames.String, variability=Sdf.VariabilityUniform).Set(sheet)
         out.CreateRelationship("source").SetTargets([sources[output]])
     layer.Save()
     return shot_dir / "shot.usda"

@@ -41,12 +41,11 @@ SHOT_PRIMS = [
     ("CeltexOutput",
      "A terminal output: the node output named by `source` is also written to `path` "
      "(its frame pattern replaced by the frame number: # is four digits, ## and longer runs "
-     "that many, @ one digit each, %04d as printf). Paths are strings, not assets: they name "
-     "files celtex writes, not dependencies, so USD's dependency walk (packaging, validation) "
-     "must not try to resolve them.",
-     ['uniform string path (\n        doc = "Frame-numbered output file, e.g. render/shot.####.exr, relative to the folder of the layer that authors it."\n    )',
-      'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )',
-      'uniform string sheet (\n        doc = "Optional: an image stacking every frame\'s output top to bottom (a contact sheet), written after each render."\n    )']),
+     "that many, @ one digit each, %04d as printf; one file for a node that runs once per shot). "
+     "Paths are strings, not assets: they name files celtex writes, not dependencies, so USD's "
+     "dependency walk (packaging, validation) must not try to resolve them.",
+     ['uniform string path (\n        doc = "Frame-numbered output file, e.g. render/shot.####.exr (a once-per-shot node\'s: one file), relative to the folder of the layer that authors it."\n    )',
+      'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )']),
 ]
 
 
@@ -86,7 +85,7 @@ def _property_lines(t: type[NodeType]) -> list[str]:
     lines = [f'uniform token node:type = "{t.name}" (\n        doc = "The registered node type."\n    )',
              f'uniform int node:typeVersion = {t.version} (\n        doc = "The node type version the shot was written for."\n    )']
     for i in t.inputs:
-        lines.append(f"token inputs:{i.name} (\n        doc = {json.dumps(f'Wire ({i.kind}). {i.doc}')}\n    )")
+        lines.append(f"token inputs:{i.name} (\n        doc = {json.dumps(f'Wire ({i.kinds_text}). {i.doc}')}\n    )")
     for p in t.params:
         doc = json.dumps(_doc_of(p))
         if p.type == "prim":
@@ -190,8 +189,8 @@ def interface_markdown(t: type[NodeType]) -> str:
     if t.doc:
         out += [_cell(t.doc), ""]
     if t.inputs:
-        out += ["| input | file kind | connections | meaning |", "|---|---|---|---|"]
-        out += [f"| `inputs:{i.name}` | {i.kind} | {'several, in order' if i.multiple else 'one'}"
+        out += ["| input | takes (wire kind and format) | connections | meaning |", "|---|---|---|---|"]
+        out += [f"| `inputs:{i.name}` | {' or '.join(f'{k.name} ({k.format})' for k in i.kinds)} | {'several, in order' if i.multiple else 'one'}"
                 f"{', optional' if i.optional else ''} | {_cell(i.doc)} |" for i in t.inputs]
         out.append("")
     if t.params:
@@ -199,8 +198,8 @@ def interface_markdown(t: type[NodeType]) -> str:
         out += [f"| `inputs:{p.name}` | {'`rel`' if p.type == 'prim' else f'`{p.type}`'} | {_default_of(p)} | "
                 f"{_range_of(p)} | {'yes' if p.animatable else 'no'} | {_cell(p.doc)} |" for p in t.params]
         out.append("")
-    out += ["| output | file kind | meaning |", "|---|---|---|"]
-    out += [f"| `outputs:{o.name}` | {o.kind} ({o.extension}) | {_cell(o.doc)} |" for o in t.outputs]
+    out += ["| output | wire kind (file) | meaning |", "|---|---|---|"]
+    out += [f"| `outputs:{o.name}` | {o.kind.name} ({o.extension}) | {_cell(o.doc)} |" for o in t.outputs]
     if t.environment:
         out += ["", "Reads from outside the shot (in its cache key): "
                 + "; ".join(f"`{e.name}`, {_cell(e.doc)}" for e in t.environment) + "."]

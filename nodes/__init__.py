@@ -11,8 +11,8 @@ from pathlib import Path
 
 def register(registry) -> None:
     """Register celtex's own node types with the engine's registry."""
-    from celtex.nodes.composite import CompositeNode
-    from celtex.nodes.contact_sheet import ContactRowNode
+    from celtex.nodes.composite import CompositeNode, PreviewNode
+    from celtex.nodes.contact_sheet import ContactRowNode, ContactSheetNode
     from celtex.nodes.fit import FitNode
     from celtex.nodes.ghostbust import GhostbustNode
     from celtex.nodes.render import RenderNode
@@ -23,7 +23,7 @@ def register(registry) -> None:
     from celtex.nodes.warp import WarpNode
 
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
-                      WarpNode, RenderNode, CompositeNode, ContactRowNode):
+                      WarpNode, RenderNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
         registry.register(node_type)
     # layers/ is a USD search path: shots sublayer @celtex/standard_graph.usda@, found
     # wherever celtex is installed

@@ -8,8 +8,12 @@ import json
 import time
 from pathlib import Path
 
-from celtex.graph.declare import Input, NodeType, Output, Param
+from celtex.graph.declare import Input, NodeType, Output, Param, WireKind
 from celtex.graph.errors import BadInput
+
+
+#: The toys' one wire kind: a JSON record with a "value".
+NUMBER = WireKind("number", "json", "a JSON record holding a number")
 
 
 def _read(paths):
@@ -25,7 +29,7 @@ class ToySource(NodeType):
         Param("file", "asset", "", "a text file read by content"),
         Param("label", "token", "a", "a label", choices=("a", "b"), animatable=False),
     )
-    outputs = (Output("data", "json", "the number and the file's text"),)
+    outputs = (Output("data", NUMBER, "the number and the file's text"),)
 
     def compute(self, ctx):
         text = ""
@@ -41,10 +45,10 @@ class ToyScale(NodeType):
     name = "toy_scale"
     version = 1
     doc = "Multiplies its input by a gain."
-    inputs = (Input("src", "json", "upstream number"),)
+    inputs = (Input("src", NUMBER, "upstream number"),)
     params = (Param("gain", "float", 2.0, "the factor", range=(0.0, 100.0)),
               Param("count", "int", 1, "an integer", range=(0, 10)))
-    outputs = (Output("data", "json", "the product"),)
+    outputs = (Output("data", NUMBER, "the product"),)
 
     def compute(self, ctx):
         (src,) = _read(ctx.inputs["src"])
@@ -55,10 +59,10 @@ class ToySum(NodeType):
     name = "toy_sum"
     version = 1
     doc = "Sums its inputs; frame-varying (adds the frame number)."
-    inputs = (Input("items", "json", "numbers to add", multiple=True),)
+    inputs = (Input("items", NUMBER, "numbers to add", multiple=True),)
     params = (Param("fail_frame", "int", -1, "raise on this frame (to test failures)"),
               Param("sleep", "float", 0.0, "seconds to sleep half-way through writing (to test kills)"))
-    outputs = (Output("data", "json", "the sum"), Output("frame", "json", "the frame"))
+    outputs = (Output("data", NUMBER, "the sum"), Output("frame", NUMBER, "the frame"))
     frame_varying = True
 
     def compute(self, ctx):
@@ -74,6 +78,49 @@ class ToySum(NodeType):
         ctx.output("frame").write_text(json.dumps({"frame": ctx.frame}))
 
 
+class ToyTotal(NodeType):
+    name = "toy_total"
+    version = 1
+    doc = "Once per shot: the sum of its input over the frames in the cache, and which frames."
+    per_shot = True
+    inputs = (Input("items", NUMBER, "one number a frame"),)
+    params = (Param("offset", "float", 0.0, "added to the sum", animatable=False),)
+    outputs = (Output("data", NUMBER, "the sum and the frames it is over"),)
+
+    def compute(self, ctx):
+        total = sum(item["value"] for item in _read(ctx.inputs["items"])) + ctx.params["offset"]
+        ctx.output("data").write_text(json.dumps({"value": total, "frames": ctx.frames}))
+
+
+class ToyPeek(NodeType):
+    """Deliberately bad, and never registered: reads the Source node's value, a prim it does
+    not declare, from the stage it is handed (tests/test_keys.py shows the check refuses it)."""
+
+    name = "toy_peek"
+    version = 1
+    doc = "Reads /Graph/Source.inputs:value without declaring it."
+    outputs = (Output("data", NUMBER, "the value it read"),)
+
+    def stage(self, ctx):
+        return ctx.stage()
+
+    def compute(self, ctx):
+        stage = self.stage(ctx)
+        value = stage.GetPrimAtPath("/Graph/Source").GetAttribute("inputs:value").Get()
+        ctx.output("data").write_text(json.dumps({"value": value}))
+
+
+class ToyPeekAround(ToyPeek):
+    """Worse, and never registered: opens the shot's layers again, around the masked stage."""
+
+    name = "toy_peek_around"
+
+    def stage(self, ctx):
+        from pxr import Usd
+
+        return Usd.Stage.Open(ctx.stage().GetRootLayer())
+
+
 def register(registry):
-    for t in (ToySource, ToyScale, ToySum):
+    for t in (ToySource, ToyScale, ToySum, ToyTotal):
         registry.register(t)

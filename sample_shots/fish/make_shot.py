@@ -441,7 +441,7 @@ def write_graph() -> None:
     """graph.usda: the standard graph's stages with one chain per layer (§7: the layers
     "share the same hand-drawn art"): one Scan, Trace and FitDrawing of the drawing; per
     layer UvRender -> Silhouette -> FitModel -> Ghostbust -> Warp -> Render of its own mesh,
-    with its own marker pairs; one Composite of all the layers (nearer over farther)."""
+    with its own marker pairs; one Composite of all the layers (nearer over farther) and its Preview."""
     chains = []
     for layer in LAYERS:
         g, model = f"/Graph/{layer}", f"</Fish/{layer}>"
@@ -470,13 +470,16 @@ def write_graph() -> None:
               "float inputs:max_error = 1.5\ntoken outputs:markers"),  # pixel chains round 8 px eyes
         _node("Composite", "composite", f"token inputs:layers.connect = [{renders}]\n"
               "token inputs:ink.connect = </Graph/Scan.outputs:ink>\nasset inputs:plate = @./plate.png@\n"
-              "token outputs:frame\ntoken outputs:preview"),
+              "token outputs:frame"),
+        _node("Preview", "preview", "token inputs:image.connect = </Graph/Composite.outputs:frame>\ntoken outputs:preview"),
         _node("ContactRow", "contact_row", "token inputs:ink.connect = </Graph/Scan.outputs:ink>\n"
               f"token inputs:uv.connect = [{uvs}]\n"
               f"token inputs:model_markers.connect = [{markers}]\n"
               "token inputs:drawing_markers.connect = </Graph/FitDrawing.outputs:markers>\n"
               f"token inputs:layers.connect = [{renders}]\n"
               "token inputs:frame.connect = </Graph/Composite.outputs:frame>\ntoken outputs:row"),
+        _node("ContactSheet", "contact_sheet", "token inputs:rows.connect = </Graph/ContactRow.outputs:row>\n"
+              "token outputs:sheet"),
     ]
     doc = ("The fish's graph (paper §7, Figure 15): its body, three fins and two eyes rendered as\n"
            "    separate layers that share one drawing; written by make_shot.py. The model prims are\n"
