@@ -210,7 +210,8 @@ def cmd_upgrade(args) -> int:
 def cmd_contact_sheet(args) -> int:
     from .execute import render
 
-    shot, cache = _shot_and_cache(args)
+    shot = load_shot(args.shot, cache_dir=args.cache)
+    cache = Cache(shot.cache_dir)
     report = render(shot, [], cache, out_dir=args.out, progress=False)
     for path in report.shot_outputs:
         print(f"contact sheet: {path}")

@@ -134,4 +134,4 @@ def test_ocio_changes_the_keys_of_the_nodes_that_convert_colour_and_only_theirs(
     after = make_plan(shot, [1], cache).keys[1]
     changed = {path.rsplit("/", 1)[-1] for path in before if before[path] != after[path]}
     # the colour converters, and what is downstream of them
-    assert changed == {"Scan", "Trace", "FitDrawing", "Warp", "Render", "Composite", "ContactRow"}
+    assert changed == {"Scan", "Trace", "FitDrawing", "Warp", "Render", "Composite", "Preview", "ContactRow"}

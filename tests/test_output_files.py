@@ -130,7 +130,7 @@ def _metadata(path: Path) -> dict:
 def test_every_output_file_says_its_format_and_the_node_that_made_it(rendered_ball):
     cache = rendered_ball / ".celtex" / "cache"
     entries = [p for p in cache.glob("*/*.*") if p.suffix in (".usda", ".exr", ".png")]
-    assert len(entries) == 12  # every output of the 11 tasks of a frame (the composite has two)
+    assert len(entries) == 13  # one output each of the 12 tasks of a frame, and the contact sheet once per shot
     for path in entries:
         node_type = registry().get(path.parent.name)
         meta = _metadata(path)
@@ -138,6 +138,7 @@ def test_every_output_file_says_its_format_and_the_node_that_made_it(rendered_ba
         expected = {"celtex:format": FORMAT, "celtex:nodeType": node_type.name, "celtex:nodeVersion": node_type.version}
         assert meta == ({k: str(v) for k, v in expected.items()} if as_text else expected), path
     deliverables = {p.name: _metadata(p) for p in (rendered_ball / "render").rglob("*.0001.*")}
-    assert set(deliverables) == {"ball.0001.exr", "ball.0001.png", "ball_row.0001.png"}
+    assert set(deliverables) == {"ball.0001.exr", "ball.0001.png"}
     assert deliverables["ball.0001.exr"]["celtex:nodeType"] == "composite"
-    assert deliverables["ball_row.0001.png"]["celtex:nodeType"] == "contact_row"
+    assert deliverables["ball.0001.png"]["celtex:nodeType"] == "preview"
+    assert _metadata(rendered_ball / "render" / "ball_contact_sheet.png")["celtex:nodeType"] == "contact_sheet"

@@ -80,7 +80,7 @@ def test_contact_sheet_with_nothing_rendered_says_so(shot, capsys):
 
 
 @pytest.mark.parametrize("edit, message", [
-    (("uniform asset path = @render/toy_total.json@", "uniform asset path = @render/toy_total.####.json@"),
+    (('uniform string path = "render/toy_total.json"', 'uniform string path = "render/toy_total.####.json"'),
      "/Shot/Total.path: render/toy_total.####.json is frame-numbered, but /Graph/Total runs once per shot"),
     (("token inputs:src.connect = </Graph/Source.outputs:data>", "token inputs:src.connect = </Graph/Total.outputs:data>"),
      "/Graph/Scale.inputs:src: /Graph/Total.outputs:data is the output of a node that runs once per shot"),

@@ -22,7 +22,7 @@ def CeltexShot "Shot"
     uniform int2 resolution = (64, 48)
     def CeltexOutput "Result"
     {{
-        uniform asset path = @render/toy.####.json@
+        uniform string path = "render/toy.####.json"
         rel source = </Graph/Sum.outputs:data>
     }}{total_output}
 }}
@@ -31,12 +31,13 @@ def CeltexShot "Shot"
 TOTAL_OUTPUT = """
     def CeltexOutput "Total"
     {
-        uniform asset path = @render/toy_total.json@
+        uniform string path = "render/toy_total.json"
         rel source = </Graph/Total.outputs:data>
     }"""
 
 TOTAL_NODE = """    def "Total"
     {
+        uniform int node:typeVersion = 1
         uniform token node:type = "toy_total"
         token inputs:items.connect = </Graph/Sum.outputs:data>
         token outputs:data
