@@ -31,12 +31,13 @@ from celtex.nodes.composite import composite_frame, preview  # noqa: E402
 from celtex.nodes.fit import fit_chain, fit_trace  # noqa: E402
 from celtex.nodes.ghostbust import ghostbust  # noqa: E402
 from celtex.nodes.imageio import write_png8  # noqa: E402
+from celtex.nodes.markers_layer import PairSpec  # noqa: E402
 from celtex.nodes.mesh import border_labels  # noqa: E402
 from celtex.nodes.render import TexturedMesh, render_textured  # noqa: E402
 from celtex.nodes.silhouette import find_chains  # noqa: E402
 from celtex.nodes.trace import scissors_cost, trace_stroke  # noqa: E402
 from celtex.nodes.uv_render import render_uv_image  # noqa: E402
-from celtex.nodes.warp import PairSpec, pair_samples, warp_mesh_points  # noqa: E402
+from celtex.nodes.warp import pair_samples, warp_mesh_points  # noqa: E402
 
 STAGES = ("uv_render", "silhouette", "fit", "ghostbust", "trace", "warp", "render", "composite")
 SAMPLES = 256  # per marker, the warp node's default

@@ -16,7 +16,8 @@ from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.composite import over, preview
 from celtex.nodes.imageio import ImageReadError, read_image, write_png8
-from celtex.nodes.node_io import read_marker_layer, read_passes
+from celtex.nodes.markers_layer import read_marker_layer
+from celtex.nodes.node_io import read_passes
 
 MODEL_MARKER_COLOUR = (0.9, 0.1, 0.1)
 DRAWING_MARKER_COLOUR = (0.1, 0.35, 1.0)

@@ -1,4 +1,4 @@
-"""Marker data: raw silhouette/border chains and fitted marker curves, with their USD form.
+"""Marker data: raw silhouette/border chains and fitted marker curves.
 
 * :class:`Chain` — one connected run of classified pixel boundaries from the uv-image
   (paper §4.1): image-space points at pixel corners, and per point the parameter-space
@@ -9,7 +9,8 @@
   companions on the same parameter. Stored exactly as an order-4 ``UsdGeom.NurbsCurves``.
 
 Both hold numpy arrays, so they compare by identity (``eq=False``); compare their arrays or
-evaluations instead. The file layout is written down in schemas/files/markers.md. Control values are held at
+evaluations instead. Their USD form is read and written by ``celtex.nodes.markers_layer``, and
+written down in schemas/files/markers.md. Control values are held at
 float32 precision, the precision of USD's ``point3f``/``texCoord2f``, so that the curve in
 memory is the curve in the file (DESIGN.md: the file says precisely the curve the warp uses).
 """
@@ -26,9 +27,6 @@ SILHOUETTE = "silhouette"
 BORDER_LABELS = ("border:u0", "border:u1", "border:v0", "border:v1")
 MODEL_LABELS = (SILHOUETTE, *BORDER_LABELS)
 DRAWING = "drawing"
-
-LABEL_ATTR = "celtex:label"
-TEXTURE_ID_ATTR = "celtex:textureId"
 
 
 def _array(name: str, value, width: int) -> np.ndarray:
@@ -165,171 +163,3 @@ class MarkerCurve:
 
 def _float32(arr: np.ndarray) -> np.ndarray:
     return arr.astype(np.float32).astype(np.float64)
-
-
-# ---------------------------------------------------------------------------------------- USD
-
-
-def _xy_to_points(xy: np.ndarray):
-    from pxr import Vt
-
-    pts = np.zeros((len(xy), 3), dtype=np.float32)
-    pts[:, :2] = xy
-    return Vt.Vec3fArray.FromNumpy(pts)
-
-
-def _set_primvar(curves, name: str, type_name, values: np.ndarray, interpolation: str) -> None:
-    from pxr import UsdGeom
-
-    primvar = UsdGeom.PrimvarsAPI(curves).CreatePrimvar(name, type_name, interpolation)
-    primvar.Set(type_name.type.pythonClass.FromNumpy(np.ascontiguousarray(values, dtype=np.float32)))
-
-
-def _get_primvar(prim, name: str, width: int, time) -> np.ndarray | None:
-    from pxr import UsdGeom
-
-    primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
-    if not primvar or not primvar.HasValue():
-        return None
-    value = primvar.Get(time)
-    return np.asarray(value, dtype=np.float64).reshape(-1, width)
-
-
-def _set_extent(curves) -> None:
-    from pxr import Usd, UsdGeom
-
-    extent = UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default())
-    if extent is not None:
-        curves.CreateExtentAttr(extent)
-
-
-def _set_identity(prim, label: str, texture_id: int) -> None:
-    from pxr import Sdf
-
-    prim.CreateAttribute(LABEL_ATTR, Sdf.ValueTypeNames.Token, custom=True).Set(label)
-    prim.CreateAttribute(TEXTURE_ID_ATTR, Sdf.ValueTypeNames.Int, custom=True).Set(int(texture_id))
-
-
-def _get_identity(prim) -> tuple[str, int]:
-    label_attr = prim.GetAttribute(LABEL_ATTR)
-    if not label_attr or label_attr.Get() is None:
-        raise ValueError(f"{prim.GetPath()}: no {LABEL_ATTR} attribute; not a celtex marker prim")
-    tid = prim.GetAttribute(TEXTURE_ID_ATTR)
-    return str(label_attr.Get()), int(tid.Get()) if tid and tid.Get() is not None else 0
-
-
-def _children(stage, parent_path: str, type_name: str):
-    parent = stage.GetPrimAtPath(parent_path)
-    if not parent:
-        raise ValueError(f"no prim at {parent_path}")
-    return [c for c in parent.GetChildren() if c.GetTypeName() == type_name]
-
-
-def write_chains(stage, parent_path: str, chains: list[Chain]) -> list[str]:
-    """Write chains as linear ``BasisCurves`` prims ``<parent>/chain_0000 ...``; returns their paths."""
-    from pxr import Sdf, UsdGeom, Vt
-
-    UsdGeom.Scope.Define(stage, parent_path)
-    paths = []
-    for i, chain in enumerate(chains):
-        path = f"{parent_path}/chain_{i:04d}"
-        curves = UsdGeom.BasisCurves.Define(stage, path)
-        curves.CreateTypeAttr(UsdGeom.Tokens.linear)
-        curves.CreateWrapAttr(UsdGeom.Tokens.periodic if chain.closed else UsdGeom.Tokens.nonperiodic)
-        curves.CreateCurveVertexCountsAttr(Vt.IntArray([len(chain.xy)]))
-        curves.CreatePointsAttr(_xy_to_points(chain.xy))
-        _set_primvar(curves, "st", Sdf.ValueTypeNames.TexCoord2fArray, chain.st, UsdGeom.Tokens.vertex)
-        _set_primvar(curves, "P", Sdf.ValueTypeNames.Point3fArray, chain.P, UsdGeom.Tokens.vertex)
-        _set_extent(curves)
-        _set_identity(curves.GetPrim(), chain.label, chain.texture_id)
-        paths.append(path)
-    return paths
-
-
-def read_chains(stage, parent_path: str, *, time=None) -> list[Chain]:
-    """Read back the chains written by :func:`write_chains` (children of ``parent_path``, in order)."""
-    from pxr import Usd, UsdGeom
-
-    time = Usd.TimeCode.Default() if time is None else time
-    chains = []
-    for prim in _children(stage, parent_path, "BasisCurves"):
-        curves = UsdGeom.BasisCurves(prim)
-        if curves.GetTypeAttr().Get() != UsdGeom.Tokens.linear:
-            raise ValueError(f"{prim.GetPath()}: a chain must be a linear BasisCurves")
-        label, texture_id = _get_identity(prim)
-        xy = np.asarray(curves.GetPointsAttr().Get(time), dtype=np.float64)[:, :2]
-        st, P = _get_primvar(prim, "st", 2, time), _get_primvar(prim, "P", 3, time)
-        if st is None or P is None:
-            raise ValueError(f"{prim.GetPath()}: a chain needs primvars st and P")
-        closed = curves.GetWrapAttr().Get() == UsdGeom.Tokens.periodic
-        chains.append(Chain(label=label, closed=closed, xy=xy, st=st, P=P, texture_id=texture_id))
-    return chains
-
-
-def write_markers(stage, parent_path: str, markers: list[MarkerCurve]) -> list[str]:
-    """Write markers as order-4 ``NurbsCurves`` prims ``<parent>/marker_0000 ...``; returns their paths.
-
-    Open: ``K`` points, clamped uniform knots. Closed: ``K + 3`` points (the first three
-    repeated) on periodic uniform knots. ``st`` and ``P`` are vertex (per control point)
-    primvars; a closed ``st`` repeats its first three values plus ``st_wrap``.
-    """
-    from pxr import Gf, Sdf, UsdGeom, Vt
-
-    UsdGeom.Scope.Define(stage, parent_path)
-    paths = []
-    for i, marker in enumerate(markers):
-        path = f"{parent_path}/marker_{i:04d}"
-        curves = UsdGeom.NurbsCurves.Define(stage, path)
-        xy = bspline.extend_periodic(marker.xy) if marker.closed else marker.xy
-        curves.CreatePointsAttr(_xy_to_points(xy))
-        curves.CreateCurveVertexCountsAttr(Vt.IntArray([len(xy)]))
-        curves.CreateOrderAttr(Vt.IntArray([bspline.ORDER]))
-        curves.CreateKnotsAttr(Vt.DoubleArray(bspline.knots(marker.n_control, closed=marker.closed).tolist()))
-        curves.CreateRangesAttr(Vt.Vec2dArray([Gf.Vec2d(0.0, 1.0)]))
-        if marker.st is not None:
-            st = bspline.extend_periodic(marker.st, shift=marker.st_wrap) if marker.closed else marker.st
-            _set_primvar(curves, "st", Sdf.ValueTypeNames.TexCoord2fArray, st, UsdGeom.Tokens.vertex)
-        if marker.P is not None:
-            P = bspline.extend_periodic(marker.P) if marker.closed else marker.P
-            _set_primvar(curves, "P", Sdf.ValueTypeNames.Point3fArray, P, UsdGeom.Tokens.vertex)
-        _set_extent(curves)
-        _set_identity(curves.GetPrim(), marker.label, marker.texture_id)
-        paths.append(path)
-    return paths
-
-
-def read_markers(stage, parent_path: str, *, time=None) -> list[MarkerCurve]:
-    """Read back the markers written by :func:`write_markers`, checking they are celtex's splines."""
-    from pxr import Usd, UsdGeom
-
-    time = Usd.TimeCode.Default() if time is None else time
-    markers = []
-    for prim in _children(stage, parent_path, "NurbsCurves"):
-        curves = UsdGeom.NurbsCurves(prim)
-        where = str(prim.GetPath())
-        order = list(curves.GetOrderAttr().Get(time) or [])
-        if order != [bspline.ORDER]:
-            raise ValueError(f"{where}: a marker is one order-4 (cubic) curve, got order {order}")
-        pts = np.asarray(curves.GetPointsAttr().Get(time), dtype=np.float64)[:, :2]
-        kv = np.asarray(curves.GetKnotsAttr().Get(time), dtype=np.float64)
-        closed = len(kv) == len(pts) + 4 and kv[0] < kv[1]
-        n_ctrl = len(pts) - 3 if closed else len(pts)
-        if n_ctrl < bspline.min_control_points(closed=closed) or len(kv) != len(pts) + 4:
-            raise ValueError(f"{where}: {len(pts)} points and {len(kv)} knots do not make a cubic B-spline")
-        if not np.allclose(kv, bspline.knots(n_ctrl, closed=closed), rtol=0, atol=1e-12):
-            raise ValueError(f"{where}: knots are not the uniform {'periodic' if closed else 'clamped'} knots of a celtex marker")
-        st, P = _get_primvar(prim, "st", 2, time), _get_primvar(prim, "P", 3, time)
-        st_wrap = np.zeros(2)
-        if closed:
-            if not np.array_equal(pts[n_ctrl:], pts[:3]):
-                raise ValueError(f"{where}: a periodic curve must repeat its first three points at the end")
-            if st is not None:
-                st_wrap = np.round(st[n_ctrl] - st[0])
-                st = st[:n_ctrl]
-            if P is not None:
-                P = P[:n_ctrl]
-            pts = pts[:n_ctrl]
-        label, texture_id = _get_identity(prim)
-        markers.append(MarkerCurve(label=label, closed=closed, xy=pts, st=st, P=P,
-                                   texture_id=texture_id, st_wrap=st_wrap))
-    return markers

@@ -39,11 +39,11 @@ from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes import bspline
-from celtex.nodes.curves import DRAWING, Chain, MarkerCurve, read_chains
-from celtex.nodes.node_io import (
-    CHAINS_ROOT, open_layer_stage, read_periodic, write_marker_layer,
+from celtex.nodes.curves import DRAWING, Chain, MarkerCurve
+from celtex.nodes.markers_layer import (
+    CHAINS_ROOT, TRACES_ROOT, read_chains, read_periodic, read_traces, write_marker_layer,
 )
-from celtex.nodes.trace import TRACES_ROOT, read_traces
+from celtex.nodes.node_io import open_layer_stage
 
 #: Default largest deviation (pixels) between a pixel chain and its fitted curve. Pixel
 #: corners of a boundary lie up to ~0.7 px from the true curve (the staircase), so a smooth

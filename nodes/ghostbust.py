@@ -26,7 +26,7 @@ from scipy.spatial import cKDTree
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.nodes.curves import MarkerCurve
 from celtex.nodes.fit import fit_points
-from celtex.nodes.node_io import read_marker_layer, write_marker_layer
+from celtex.nodes.markers_layer import read_marker_layer, write_marker_layer
 
 DEFAULT_ST_TOLERANCE = 0.05
 DEFAULT_TRIM = 3.0

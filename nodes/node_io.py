@@ -83,45 +83,8 @@ def shot_mesh(ctx, prim_path: str, *, stage=None, st_primvar: str = "st") -> Tri
         raise BadInput(str(exc), file=prim.GetPrimStack()[0].layer.realPath if prim.GetPrimStack() else None) from None
 
 
+#: The model's periodic parameter directions (uv-image attributes; also on a curves layer's
+#: root prim, celtex.nodes.markers_layer).
 PERIODIC_U, PERIODIC_V = "celtex:periodicU", "celtex:periodicV"
 #: The border kinds the model really has (uv-image attribute, comma-separated labels).
 BORDERS = "celtex:borders"
-
-#: Root prims of the curve layers the nodes write (schemas/files/markers.md).
-CHAINS_ROOT = "/Chains"
-MARKERS_ROOT = "/Markers"
-
-
-def write_periodic(prim, periodic: tuple[bool, bool]) -> None:
-    """Record the model's periodic parameter directions on a curves layer's root prim."""
-    from pxr import Sdf
-
-    for name, flag in zip((PERIODIC_U, PERIODIC_V), periodic):
-        prim.CreateAttribute(name, Sdf.ValueTypeNames.Bool).Set(bool(flag))
-
-
-def read_periodic(prim) -> tuple[bool, bool]:
-    return tuple(bool(prim.GetAttribute(n).Get()) if prim and prim.HasAttribute(n) else False
-                 for n in (PERIODIC_U, PERIODIC_V))
-
-
-def read_marker_layer(path: Path):
-    """A markers layer (fit's, ghostbust's output): its marker curves and the model's
-    periodic directions. Errors name the file."""
-    from celtex.nodes.curves import read_markers
-
-    stage = open_layer_stage(path)
-    try:
-        return read_markers(stage, MARKERS_ROOT), read_periodic(stage.GetPrimAtPath(MARKERS_ROOT))
-    except ValueError as exc:
-        raise BadInput(f"not a celtex markers layer: {exc}", file=str(path)) from None
-
-
-def write_marker_layer(path: Path, markers, periodic: tuple[bool, bool]) -> None:
-    """Write marker curves and the model's periodic directions as a markers layer at ``path``."""
-    from celtex.nodes.curves import write_markers
-
-    stage = new_layer_stage(path)
-    write_markers(stage, MARKERS_ROOT, markers)
-    write_periodic(stage.GetPrimAtPath(MARKERS_ROOT), periodic)
-    stage.GetRootLayer().Save()

@@ -45,10 +45,9 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 
 from celtex.graph.declare import Input, NodeType, Output, Param
-from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, Chain, write_chains
-from celtex.nodes.node_io import (
-    BORDERS, CHAINS_ROOT, PERIODIC_U, PERIODIC_V, new_layer_stage, read_passes, write_periodic,
-)
+from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, Chain
+from celtex.nodes.markers_layer import write_chain_layer
+from celtex.nodes.node_io import BORDERS, PERIODIC_U, PERIODIC_V, read_passes
 
 #: Default colour tolerance in parameter units. Within one smooth visible surface two
 #: neighbouring pixels differ by the parameter gradient, e.g. ~0.001 per pixel across a
@@ -499,10 +498,6 @@ class SilhouetteNode(NodeType):
         borders = tuple(b for b in str(attributes.get(BORDERS, "")).split(",") if b)
         chains = find_chains(passes, periodic=periodic, borders=borders, tolerance=ctx.params["tolerance"],
                              link_tolerance=ctx.params["link_tolerance"])
-        stage = new_layer_stage(ctx.output("chains"))
-        write_chains(stage, CHAINS_ROOT, chains)
-        root = stage.GetPrimAtPath(CHAINS_ROOT) or stage.DefinePrim(CHAINS_ROOT, "Scope")
-        write_periodic(root, periodic)
-        stage.GetRootLayer().Save()
+        write_chain_layer(ctx.output("chains"), chains, periodic)
 
 

@@ -28,10 +28,9 @@ from scipy.sparse import csgraph
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.imageio import ImageReadError, read_image
-from celtex.nodes.node_io import new_layer_stage
+from celtex.nodes.markers_layer import new_trace_layer, read_strokes, write_trace
 
-__all__ = ["TraceNode", "TraceResult", "define_stroke", "read_strokes", "read_traces", "scissors_cost",
-           "set_stroke_points", "trace_stroke"]
+__all__ = ["TraceNode", "TraceResult", "scissors_cost", "trace_stroke"]
 
 # The four "forward" neighbours of an 8-connected grid, (drow, dcol); the other four are
 # the same edges seen from the far end (the graph is undirected).
@@ -264,57 +263,6 @@ def _snap(point: np.ndarray, cost: np.ndarray, ink: np.ndarray, radius: float) -
     return int(r[best]), int(c[best])
 
 
-TRACES_ROOT = "/Traces"
-UNSNAPPED_ATTR = "celtex:unsnappedSegments"
-
-
-def define_stroke(stage, path: str, *, closed: bool):
-    """Author an artist's stroke in a markers layer: a linear ``BasisCurves`` (the form
-    :func:`read_strokes` reads), closed when ``wrap = "periodic"``. Set its points per frame
-    with :func:`set_stroke_points`."""
-    from pxr import UsdGeom
-
-    stroke = UsdGeom.BasisCurves.Define(stage, path)
-    stroke.CreateTypeAttr("linear")
-    stroke.CreateWrapAttr("periodic" if closed else "nonperiodic")
-    return stroke
-
-
-def set_stroke_points(stroke, frame: float, xy) -> None:
-    """The stroke's image-space points (M, 2) on ``frame`` (a time sample; none: no stroke there)."""
-    from pxr import Gf
-
-    stroke.GetPointsAttr().Set([Gf.Vec3f(float(x), float(y), 0.0) for x, y in xy], frame)
-    stroke.GetCurveVertexCountsAttr().Set([len(xy)] if len(xy) else [], frame)
-
-
-def read_strokes(stage, strokes_path: str, frame: float) -> dict[str, tuple[np.ndarray, bool]]:
-    """The artist's strokes at a frame: {name: ((M, 2) image-space points, closed)}.
-
-    Strokes are linear ``UsdGeom.BasisCurves`` children of ``strokes_path`` in the markers
-    layer, their ``points`` time-sampled per frame (x, y in pixels; z ignored); ``wrap =
-    "periodic"`` marks a closed stroke. A stroke with no points at the frame is absent there.
-    """
-    from pxr import Usd, UsdGeom
-
-    root = stage.GetPrimAtPath(strokes_path)
-    if not root:
-        raise BadInput(f"strokes prim {strokes_path} does not exist")
-    strokes = {}
-    for prim in root.GetChildren():
-        if not prim.IsA(UsdGeom.BasisCurves):
-            continue
-        curves = UsdGeom.BasisCurves(prim)
-        points = curves.GetPointsAttr().Get(Usd.TimeCode(frame))
-        if points is None or len(points) == 0:
-            continue
-        xy = np.asarray(points, dtype=np.float64)[:, :2]
-        if not np.all(np.isfinite(xy)):
-            raise BadInput(f"stroke {prim.GetPath()} has NaN or infinite points")
-        strokes[prim.GetName()] = (xy, curves.GetWrapAttr().Get() == "periodic")
-    return strokes
-
-
 class TraceNode(NodeType):
     """Step (d): the artist's rough strokes snapped onto the ink (§4.4)."""
 
@@ -330,16 +278,13 @@ class TraceNode(NodeType):
     outputs = (Output("traces", "usd", "one linear BasisCurves per stroke under /Traces (schemas/files/markers.md)"),)
 
     def compute(self, ctx) -> None:
-        from pxr import Gf, Sdf, UsdGeom, Vt
-
         (ink_path,) = ctx.inputs["ink"]
         try:
             coverage = read_image(ink_path).channel("A")
         except ImageReadError as exc:
             raise BadInput(exc.message, file=str(ink_path)) from None
         cost = scissors_cost(coverage)
-        stage = new_layer_stage(ctx.output("traces"))
-        UsdGeom.Scope.Define(stage, TRACES_ROOT)
+        stage = new_trace_layer(ctx.output("traces"))
         for name, (xy, closed) in read_strokes(ctx.stage(), ctx.params["strokes"], ctx.frame).items():
             distinct = len(np.unique(xy, axis=0))
             if distinct < 2:  # checked before closing: a closed one-point stroke is no curve either
@@ -351,23 +296,5 @@ class TraceNode(NodeType):
             chain = result.chain[:-1] if closed and len(result.chain) > 2 else result.chain
             if result.unsnapped_segments:
                 ctx.log(f"stroke {name!r}: segments {list(result.unsnapped_segments)} found no ink; kept as drawn")
-            curve = UsdGeom.BasisCurves.Define(stage, f"{TRACES_ROOT}/{name}")
-            curve.CreateTypeAttr("linear")
-            curve.CreateWrapAttr("periodic" if closed else "nonperiodic")
-            curve.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(float(x), float(y), 0.0) for x, y in chain]))
-            curve.CreateCurveVertexCountsAttr(Vt.IntArray([len(chain)]))
-            curve.GetPrim().CreateAttribute(UNSNAPPED_ATTR, Sdf.ValueTypeNames.IntArray).Set(
-                Vt.IntArray(list(result.unsnapped_segments)))
+            write_trace(stage, name, chain, closed=closed, unsnapped=result.unsnapped_segments)
         stage.GetRootLayer().Save()
-
-
-def read_traces(stage) -> dict[str, tuple[np.ndarray, bool]]:
-    """The traced chains written by :class:`TraceNode`: {stroke name: ((N, 2) points, closed)}."""
-    from pxr import UsdGeom
-
-    traces = {}
-    for prim in stage.GetPrimAtPath(TRACES_ROOT).GetChildren():
-        curves = UsdGeom.BasisCurves(prim)
-        traces[prim.GetName()] = (np.asarray(curves.GetPointsAttr().Get(), dtype=np.float64)[:, :2],
-                                  curves.GetWrapAttr().Get() == "periodic")
-    return traces

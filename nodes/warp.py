@@ -42,7 +42,8 @@ from . import surface_distance
 from .camera import Camera
 from .curves import MarkerCurve
 from .mesh import TriMesh
-from .node_io import new_layer_stage, read_marker_layer, shot_camera, shot_mesh
+from .markers_layer import ST_PREFIX, PairSpec, read_curve_points, read_marker_layer, read_pairs, select_model_marker
+from .node_io import new_layer_stage, shot_camera, shot_mesh
 from .surface_distance import SurfaceDistances
 from .surface_lift import lift_st
 
@@ -704,23 +705,6 @@ def warp_mesh_points(
     return camera.unproject(q, depth)
 
 
-#: A pair's ``celtex:model`` that starts so names a curve drawn on the model in parameter
-#: space (§6.3 extra markers and marker points) instead of a detected marker.
-ST_PREFIX = "st:"
-
-
-@dataclass(frozen=True)
-class PairSpec:
-    """A marker pair authored in the markers layer (a prim under the pairs scope)."""
-
-    name: str
-    model: str      # selector: "silhouette:0", "border:u0", "border:u0:1" ..., or "st:<curve prim>"
-    drawing: str    # name of the drawing marker (the stroke prim's name)
-    weight: float
-    path: str = ""          # the pair prim
-    drawing_path: str = ""  # the stroke prim its celtex:drawing targets
-
-
 @dataclass(frozen=True, eq=False)
 class ModelPolyline:
     """A model marker as a dense polyline: screen points ``xy`` (n, 2) and, under each, the
@@ -730,97 +714,6 @@ class ModelPolyline:
     P: np.ndarray
     st: np.ndarray
     closed: bool
-
-
-def define_pair(stage, path: str, *, drawing: str, model: str | None = None, weight: float = 1.0):
-    """Author a marker pair in a markers layer (the form :func:`read_pairs` reads): the model
-    marker's selector (``celtex:model``; pass None to time-sample it yourself), the drawing
-    stroke (``celtex:drawing``) and the pair's weight w_i of eq. (4). Returns the prim."""
-    from pxr import Sdf
-
-    pair = stage.DefinePrim(path)
-    selector = pair.CreateAttribute("celtex:model", Sdf.ValueTypeNames.String)
-    if model is not None:
-        selector.Set(model)
-    pair.CreateRelationship("celtex:drawing").SetTargets([drawing])
-    pair.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(float(weight))
-    return pair
-
-
-def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
-    """The marker pairs at a frame: children of ``pairs_path`` with ``celtex:model`` (a model
-    marker selector), ``celtex:drawing`` (a relationship to a stroke) and ``celtex:weight``
-    (> 0, default 1). A pair whose ``celtex:active`` is false at the frame is left out; a
-    child with neither ``celtex:model`` nor ``celtex:drawing`` is no pair (a scope holding
-    the curves of §6.3's extra markers, say) and is passed over."""
-    from pxr import Usd
-
-    time = Usd.TimeCode(frame)
-    root = stage.GetPrimAtPath(pairs_path)
-    if not root:
-        raise BadInput(f"marker pairs prim {pairs_path} does not exist")
-    pairs = []
-    for prim in root.GetChildren():
-        model = prim.GetAttribute("celtex:model")
-        rel = prim.GetRelationship("celtex:drawing")
-        if not model and not rel:
-            continue
-        active = prim.GetAttribute("celtex:active")
-        if active and active.HasValue() and not active.Get(time):
-            continue
-        targets = rel.GetTargets() if rel else []
-        if not model or not model.Get(time) or len(targets) != 1:
-            raise BadInput(f"marker pair {prim.GetPath()} needs celtex:model (e.g. \"silhouette:0\") and one celtex:drawing target")
-        attr = prim.GetAttribute("celtex:weight")
-        weight = float(attr.Get(time)) if attr and attr.HasValue() else 1.0
-        if not (np.isfinite(weight) and weight > 0.0):
-            raise BadInput(f"marker pair {prim.GetPath()}: celtex:weight must be a positive number, got {weight:g}")
-        pairs.append(PairSpec(prim.GetName(), str(model.Get(time)), targets[0].name, weight,
-                              str(prim.GetPath()), str(targets[0])))
-    return pairs
-
-
-def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: float) -> MarkerCurve:
-    """The model marker a selector names: ``<label>[:<index>]``, index 0 being the longest
-    marker of that label on the frame (``silhouette:0``, ``border:u0``, ``border:u0:1``)."""
-    label, _, index = selector.rpartition(":") if selector.rsplit(":", 1)[-1].isdigit() else (selector, "", "0")
-    candidates = sorted((m for m in markers if m.label == label), key=lambda m: -m.length())
-    if int(index) >= len(candidates):
-        found = ", ".join(sorted({m.label for m in markers})) or "none"
-        raise BadInput(f"no model marker {selector!r} on frame {frame:g} ({len(candidates)} with label {label!r}; "
-                       f"labels found: {found})")
-    return candidates[int(index)]
-
-
-def read_curve_points(stage, path: str, pairs_path: str, frame: float, what: str) -> tuple[np.ndarray, bool]:
-    """The points (n, 2) of a linear ``BasisCurves`` at the frame (x, y; z ignored) and
-    whether it is closed (``wrap = "periodic"``): the st curve of an extra marker or the
-    one-point stroke of a marker point (§6.3).
-
-    It must lie under the pairs scope: the warp's cache key holds that scope's values (and
-    the model's, the camera's, its upstream markers'), so a curve elsewhere could change
-    without the warp noticing.
-    """
-    from pxr import Sdf, Usd, UsdGeom
-
-    if not Sdf.Path.IsValidPathString(path):
-        raise BadInput(f"{what}: {path!r} is not a prim path")
-    if not Sdf.Path(path).HasPrefix(Sdf.Path(pairs_path)):
-        raise BadInput(f"{what}: {path} must lie under the marker pairs scope {pairs_path} "
-                       "(the warp's cache key covers that scope, not prims elsewhere)")
-    prim = stage.GetPrimAtPath(path)
-    if not prim or not prim.IsA(UsdGeom.BasisCurves):
-        raise BadInput(f"{what}: {path} is not a BasisCurves prim")
-    curves = UsdGeom.BasisCurves(prim)
-    if curves.GetTypeAttr().Get() != UsdGeom.Tokens.linear:
-        raise BadInput(f"{what}: {path} must be a linear BasisCurves")
-    points = curves.GetPointsAttr().Get(Usd.TimeCode(frame))
-    xy = np.asarray(points if points is not None else [], dtype=np.float64).reshape(-1, 3)[:, :2]
-    if len(xy) == 0:
-        raise BadInput(f"{what}: {path} has no points on frame {frame:g}")
-    if not np.all(np.isfinite(xy)):
-        raise BadInput(f"{what}: {path} has NaN or infinite points on frame {frame:g}")
-    return xy, curves.GetWrapAttr().Get() == UsdGeom.Tokens.periodic
 
 
 def lifted_marker(name: str, st, closed: bool, mesh: TriMesh, camera: Camera, *, dense: int) -> ModelPolyline:

@@ -19,10 +19,8 @@ from celtex.graph.cache import Cache
 from celtex.graph.cli import main
 from celtex.graph.evaluate import make_plan
 from celtex.graph.shot import load_shot
-from celtex.nodes.curves import read_markers
 from celtex.nodes.imageio import read_image
-from celtex.nodes.node_io import MARKERS_ROOT
-from celtex.nodes.warp import read_pairs, select_model_marker
+from celtex.nodes.markers_layer import MARKERS_ROOT, read_markers, read_pairs, select_model_marker
 
 from sample_shots import copy_sample_shot, load_design
 from test_ball_shot import alpha_edge

@@ -18,12 +18,12 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 from celtex.graph.errors import BadInput
 from celtex.nodes.camera import camera_from_usd, look_at_camera
-from celtex.nodes.curves import MarkerCurve, write_markers
+from celtex.nodes.curves import MarkerCurve
 from celtex.nodes.fit import fit_points
+from celtex.nodes.markers_layer import MARKERS_ROOT, read_pairs, write_markers, write_periodic
 from celtex.nodes.mesh import grid_patch, uv_sphere, write_usd_mesh
-from celtex.nodes.node_io import MARKERS_ROOT, write_periodic
 from celtex.nodes.surface_lift import lift_st
-from celtex.nodes.warp import MarkerPairSamples, WarpNode, frame_markers, read_pairs
+from celtex.nodes.warp import MarkerPairSamples, WarpNode, frame_markers
 
 WIDTH, HEIGHT = 320, 240
 PLANE_W, PLANE_H = 2.0, 1.5

@@ -23,8 +23,7 @@ from scipy.spatial import cKDTree
 from celtex.nodes.camera import define_usd_camera
 from celtex.nodes.imageio import write_png8
 from celtex.nodes.mesh import uv_sphere, write_usd_mesh
-from celtex.nodes.trace import define_stroke, set_stroke_points
-from celtex.nodes.warp import define_pair
+from celtex.nodes.markers_layer import define_pair, define_stroke, set_stroke_points
 
 HERE = Path(__file__).resolve().parent
 WIDTH, HEIGHT = 480, 320

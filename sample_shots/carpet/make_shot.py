@@ -441,8 +441,7 @@ def write_layers() -> None:
     from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
     from celtex.nodes.mesh import write_usd_mesh
-    from celtex.nodes.trace import define_stroke, set_stroke_points
-    from celtex.nodes.warp import define_pair
+    from celtex.nodes.markers_layer import define_pair, define_stroke, set_stroke_points
 
     model = Usd.Stage.CreateNew(str(HERE / "model.usda"))
     UsdGeom.Xform.Define(model, "/Model")

@@ -1,0 +1,485 @@
+"""The markers layer: every reader, writer and authoring call for celtex's curve files.
+
+One module owns the USD form of everything drawn or found along a curve, so the nodes, the
+sample shots' ``make_shot.py``, the ``celtex markers`` commands and the editor read and write
+them alike and can never disagree (DESIGN.md; layouts in schemas/files/markers.md and
+schemas/files/warp.md):
+
+* **strokes** — the artist's rough strokes in the shot's ``markers.usda`` (§4.4): linear
+  ``BasisCurves`` under the strokes scope, points time-sampled per frame
+  (:func:`define_stroke`, :func:`set_stroke_points`, :func:`read_strokes`);
+* **pairs** — a model marker selector, a drawing stroke and a weight (§5.2, §6.3), prims
+  under the pairs scope (:func:`define_pair`, :func:`read_pairs`, :func:`read_curve_points`),
+  and the selectors that name a frame's model markers (:func:`model_selectors`,
+  :func:`select_model_marker`);
+* **traces** — the trace stage's strokes snapped onto the ink, one linear ``BasisCurves``
+  per stroke under ``/Traces`` (:func:`new_trace_layer`, :func:`write_trace`,
+  :func:`read_traces`, :func:`read_unsnapped_segments`);
+* **chains** — the silhouette stage's pixel chains (§4.1) under ``/Chains``
+  (:func:`write_chain_layer`, :func:`read_chain_layer`; :func:`write_chains`,
+  :func:`read_chains` on a stage);
+* **model and drawing markers** — fitted curves (§4.2, §4.3) under ``/Markers``
+  (:func:`write_marker_layer`, :func:`read_marker_layer`; :func:`write_markers`,
+  :func:`read_markers` on a stage).
+
+The data types (:class:`~celtex.nodes.curves.Chain`, :class:`~celtex.nodes.curves.MarkerCurve`)
+and their maths live in ``celtex.nodes.curves``; this module only moves them in and out of USD.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from celtex.graph.errors import BadInput
+from celtex.nodes import bspline
+from celtex.nodes.curves import Chain, MarkerCurve
+from celtex.nodes.node_io import PERIODIC_U, PERIODIC_V, new_layer_stage, open_layer_stage
+
+LABEL_ATTR = "celtex:label"
+TEXTURE_ID_ATTR = "celtex:textureId"
+
+#: Root prims of the curve layers the nodes write (schemas/files/markers.md).
+CHAINS_ROOT = "/Chains"
+MARKERS_ROOT = "/Markers"
+TRACES_ROOT = "/Traces"
+#: On a traced stroke: the indices of the stroke's segments that found no ink (kept as drawn).
+UNSNAPPED_ATTR = "celtex:unsnappedSegments"
+
+
+# ------------------------------------------------------------------- chains and markers
+
+def _xy_to_points(xy: np.ndarray):
+    from pxr import Vt
+
+    pts = np.zeros((len(xy), 3), dtype=np.float32)
+    pts[:, :2] = xy
+    return Vt.Vec3fArray.FromNumpy(pts)
+
+
+def _set_primvar(curves, name: str, type_name, values: np.ndarray, interpolation: str) -> None:
+    from pxr import UsdGeom
+
+    primvar = UsdGeom.PrimvarsAPI(curves).CreatePrimvar(name, type_name, interpolation)
+    primvar.Set(type_name.type.pythonClass.FromNumpy(np.ascontiguousarray(values, dtype=np.float32)))
+
+
+def _get_primvar(prim, name: str, width: int, time) -> np.ndarray | None:
+    from pxr import UsdGeom
+
+    primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
+    if not primvar or not primvar.HasValue():
+        return None
+    value = primvar.Get(time)
+    return np.asarray(value, dtype=np.float64).reshape(-1, width)
+
+
+def _set_extent(curves) -> None:
+    from pxr import Usd, UsdGeom
+
+    extent = UsdGeom.Boundable.ComputeExtentFromPlugins(curves, Usd.TimeCode.Default())
+    if extent is not None:
+        curves.CreateExtentAttr(extent)
+
+
+def _set_identity(prim, label: str, texture_id: int) -> None:
+    from pxr import Sdf
+
+    prim.CreateAttribute(LABEL_ATTR, Sdf.ValueTypeNames.Token, custom=True).Set(label)
+    prim.CreateAttribute(TEXTURE_ID_ATTR, Sdf.ValueTypeNames.Int, custom=True).Set(int(texture_id))
+
+
+def _get_identity(prim) -> tuple[str, int]:
+    label_attr = prim.GetAttribute(LABEL_ATTR)
+    if not label_attr or label_attr.Get() is None:
+        raise ValueError(f"{prim.GetPath()}: no {LABEL_ATTR} attribute; not a celtex marker prim")
+    tid = prim.GetAttribute(TEXTURE_ID_ATTR)
+    return str(label_attr.Get()), int(tid.Get()) if tid and tid.Get() is not None else 0
+
+
+def _children(stage, parent_path: str, type_name: str):
+    parent = stage.GetPrimAtPath(parent_path)
+    if not parent:
+        raise ValueError(f"no prim at {parent_path}")
+    return [c for c in parent.GetChildren() if c.GetTypeName() == type_name]
+
+
+def write_chains(stage, parent_path: str, chains: list[Chain]) -> list[str]:
+    """Write chains as linear ``BasisCurves`` prims ``<parent>/chain_0000 ...``; returns their paths."""
+    from pxr import Sdf, UsdGeom, Vt
+
+    UsdGeom.Scope.Define(stage, parent_path)
+    paths = []
+    for i, chain in enumerate(chains):
+        path = f"{parent_path}/chain_{i:04d}"
+        curves = UsdGeom.BasisCurves.Define(stage, path)
+        curves.CreateTypeAttr(UsdGeom.Tokens.linear)
+        curves.CreateWrapAttr(UsdGeom.Tokens.periodic if chain.closed else UsdGeom.Tokens.nonperiodic)
+        curves.CreateCurveVertexCountsAttr(Vt.IntArray([len(chain.xy)]))
+        curves.CreatePointsAttr(_xy_to_points(chain.xy))
+        _set_primvar(curves, "st", Sdf.ValueTypeNames.TexCoord2fArray, chain.st, UsdGeom.Tokens.vertex)
+        _set_primvar(curves, "P", Sdf.ValueTypeNames.Point3fArray, chain.P, UsdGeom.Tokens.vertex)
+        _set_extent(curves)
+        _set_identity(curves.GetPrim(), chain.label, chain.texture_id)
+        paths.append(path)
+    return paths
+
+
+def read_chains(stage, parent_path: str, *, time=None) -> list[Chain]:
+    """Read back the chains written by :func:`write_chains` (children of ``parent_path``, in order)."""
+    from pxr import Usd, UsdGeom
+
+    time = Usd.TimeCode.Default() if time is None else time
+    chains = []
+    for prim in _children(stage, parent_path, "BasisCurves"):
+        curves = UsdGeom.BasisCurves(prim)
+        if curves.GetTypeAttr().Get() != UsdGeom.Tokens.linear:
+            raise ValueError(f"{prim.GetPath()}: a chain must be a linear BasisCurves")
+        label, texture_id = _get_identity(prim)
+        xy = np.asarray(curves.GetPointsAttr().Get(time), dtype=np.float64)[:, :2]
+        st, P = _get_primvar(prim, "st", 2, time), _get_primvar(prim, "P", 3, time)
+        if st is None or P is None:
+            raise ValueError(f"{prim.GetPath()}: a chain needs primvars st and P")
+        closed = curves.GetWrapAttr().Get() == UsdGeom.Tokens.periodic
+        chains.append(Chain(label=label, closed=closed, xy=xy, st=st, P=P, texture_id=texture_id))
+    return chains
+
+
+def write_markers(stage, parent_path: str, markers: list[MarkerCurve]) -> list[str]:
+    """Write markers as order-4 ``NurbsCurves`` prims ``<parent>/marker_0000 ...``; returns their paths.
+
+    Open: ``K`` points, clamped uniform knots. Closed: ``K + 3`` points (the first three
+    repeated) on periodic uniform knots. ``st`` and ``P`` are vertex (per control point)
+    primvars; a closed ``st`` repeats its first three values plus ``st_wrap``.
+    """
+    from pxr import Gf, Sdf, UsdGeom, Vt
+
+    UsdGeom.Scope.Define(stage, parent_path)
+    paths = []
+    for i, marker in enumerate(markers):
+        path = f"{parent_path}/marker_{i:04d}"
+        curves = UsdGeom.NurbsCurves.Define(stage, path)
+        xy = bspline.extend_periodic(marker.xy) if marker.closed else marker.xy
+        curves.CreatePointsAttr(_xy_to_points(xy))
+        curves.CreateCurveVertexCountsAttr(Vt.IntArray([len(xy)]))
+        curves.CreateOrderAttr(Vt.IntArray([bspline.ORDER]))
+        curves.CreateKnotsAttr(Vt.DoubleArray(bspline.knots(marker.n_control, closed=marker.closed).tolist()))
+        curves.CreateRangesAttr(Vt.Vec2dArray([Gf.Vec2d(0.0, 1.0)]))
+        if marker.st is not None:
+            st = bspline.extend_periodic(marker.st, shift=marker.st_wrap) if marker.closed else marker.st
+            _set_primvar(curves, "st", Sdf.ValueTypeNames.TexCoord2fArray, st, UsdGeom.Tokens.vertex)
+        if marker.P is not None:
+            P = bspline.extend_periodic(marker.P) if marker.closed else marker.P
+            _set_primvar(curves, "P", Sdf.ValueTypeNames.Point3fArray, P, UsdGeom.Tokens.vertex)
+        _set_extent(curves)
+        _set_identity(curves.GetPrim(), marker.label, marker.texture_id)
+        paths.append(path)
+    return paths
+
+
+def read_markers(stage, parent_path: str, *, time=None) -> list[MarkerCurve]:
+    """Read back the markers written by :func:`write_markers`, checking they are celtex's splines."""
+    from pxr import Usd, UsdGeom
+
+    time = Usd.TimeCode.Default() if time is None else time
+    markers = []
+    for prim in _children(stage, parent_path, "NurbsCurves"):
+        curves = UsdGeom.NurbsCurves(prim)
+        where = str(prim.GetPath())
+        order = list(curves.GetOrderAttr().Get(time) or [])
+        if order != [bspline.ORDER]:
+            raise ValueError(f"{where}: a marker is one order-4 (cubic) curve, got order {order}")
+        pts = np.asarray(curves.GetPointsAttr().Get(time), dtype=np.float64)[:, :2]
+        kv = np.asarray(curves.GetKnotsAttr().Get(time), dtype=np.float64)
+        closed = len(kv) == len(pts) + 4 and kv[0] < kv[1]
+        n_ctrl = len(pts) - 3 if closed else len(pts)
+        if n_ctrl < bspline.min_control_points(closed=closed) or len(kv) != len(pts) + 4:
+            raise ValueError(f"{where}: {len(pts)} points and {len(kv)} knots do not make a cubic B-spline")
+        if not np.allclose(kv, bspline.knots(n_ctrl, closed=closed), rtol=0, atol=1e-12):
+            raise ValueError(f"{where}: knots are not the uniform {'periodic' if closed else 'clamped'} knots of a celtex marker")
+        st, P = _get_primvar(prim, "st", 2, time), _get_primvar(prim, "P", 3, time)
+        st_wrap = np.zeros(2)
+        if closed:
+            if not np.array_equal(pts[n_ctrl:], pts[:3]):
+                raise ValueError(f"{where}: a periodic curve must repeat its first three points at the end")
+            if st is not None:
+                st_wrap = np.round(st[n_ctrl] - st[0])
+                st = st[:n_ctrl]
+            if P is not None:
+                P = P[:n_ctrl]
+            pts = pts[:n_ctrl]
+        label, texture_id = _get_identity(prim)
+        markers.append(MarkerCurve(label=label, closed=closed, xy=pts, st=st, P=P,
+                                   texture_id=texture_id, st_wrap=st_wrap))
+    return markers
+
+
+def write_periodic(prim, periodic: tuple[bool, bool]) -> None:
+    """Record the model's periodic parameter directions on a curves layer's root prim."""
+    from pxr import Sdf
+
+    for name, flag in zip((PERIODIC_U, PERIODIC_V), periodic):
+        prim.CreateAttribute(name, Sdf.ValueTypeNames.Bool).Set(bool(flag))
+
+
+def read_periodic(prim) -> tuple[bool, bool]:
+    return tuple(bool(prim.GetAttribute(n).Get()) if prim and prim.HasAttribute(n) else False
+                 for n in (PERIODIC_U, PERIODIC_V))
+
+
+def write_chain_layer(path: Path, chains: list[Chain], periodic: tuple[bool, bool]) -> None:
+    """Write chains and the model's periodic directions as a chains layer at ``path``."""
+    stage = new_layer_stage(path)
+    write_chains(stage, CHAINS_ROOT, chains)
+    root = stage.GetPrimAtPath(CHAINS_ROOT) or stage.DefinePrim(CHAINS_ROOT, "Scope")
+    write_periodic(root, periodic)
+    stage.GetRootLayer().Save()
+
+
+def read_chain_layer(path: Path) -> tuple[list[Chain], tuple[bool, bool]]:
+    """A chains layer (silhouette's output): its chains and the model's periodic directions.
+    Errors name the file."""
+    stage = open_layer_stage(path)
+    try:
+        return read_chains(stage, CHAINS_ROOT), read_periodic(stage.GetPrimAtPath(CHAINS_ROOT))
+    except ValueError as exc:
+        raise BadInput(f"not a celtex chains layer: {exc}", file=str(path)) from None
+
+
+def read_marker_layer(path: Path) -> tuple[list[MarkerCurve], tuple[bool, bool]]:
+    """A markers layer (fit's, ghostbust's output): its marker curves and the model's
+    periodic directions. Errors name the file."""
+    stage = open_layer_stage(path)
+    try:
+        return read_markers(stage, MARKERS_ROOT), read_periodic(stage.GetPrimAtPath(MARKERS_ROOT))
+    except ValueError as exc:
+        raise BadInput(f"not a celtex markers layer: {exc}", file=str(path)) from None
+
+
+def write_marker_layer(path: Path, markers, periodic: tuple[bool, bool]) -> None:
+    """Write marker curves and the model's periodic directions as a markers layer at ``path``."""
+    stage = new_layer_stage(path)
+    write_markers(stage, MARKERS_ROOT, markers)
+    write_periodic(stage.GetPrimAtPath(MARKERS_ROOT), periodic)
+    stage.GetRootLayer().Save()
+
+
+# ------------------------------------------------------------------------------ strokes
+
+def define_stroke(stage, path: str, *, closed: bool):
+    """Author an artist's stroke in a markers layer: a linear ``BasisCurves`` (the form
+    :func:`read_strokes` reads), closed when ``wrap = "periodic"``. Set its points per frame
+    with :func:`set_stroke_points`."""
+    from pxr import UsdGeom
+
+    stroke = UsdGeom.BasisCurves.Define(stage, path)
+    stroke.CreateTypeAttr("linear")
+    stroke.CreateWrapAttr("periodic" if closed else "nonperiodic")
+    return stroke
+
+
+def set_stroke_points(stroke, frame: float, xy) -> None:
+    """The stroke's image-space points (M, 2) on ``frame`` (a time sample; none: no stroke there)."""
+    from pxr import Gf
+
+    stroke.GetPointsAttr().Set([Gf.Vec3f(float(x), float(y), 0.0) for x, y in xy], frame)
+    stroke.GetCurveVertexCountsAttr().Set([len(xy)] if len(xy) else [], frame)
+
+
+def read_strokes(stage, strokes_path: str, frame: float) -> dict[str, tuple[np.ndarray, bool]]:
+    """The artist's strokes at a frame: {name: ((M, 2) image-space points, closed)}.
+
+    Strokes are linear ``UsdGeom.BasisCurves`` children of ``strokes_path`` in the markers
+    layer, their ``points`` time-sampled per frame (x, y in pixels; z ignored); ``wrap =
+    "periodic"`` marks a closed stroke. A stroke with no points at the frame is absent there.
+    """
+    from pxr import Usd, UsdGeom
+
+    root = stage.GetPrimAtPath(strokes_path)
+    if not root:
+        raise BadInput(f"strokes prim {strokes_path} does not exist")
+    strokes = {}
+    for prim in root.GetChildren():
+        if not prim.IsA(UsdGeom.BasisCurves):
+            continue
+        curves = UsdGeom.BasisCurves(prim)
+        points = curves.GetPointsAttr().Get(Usd.TimeCode(frame))
+        if points is None or len(points) == 0:
+            continue
+        xy = np.asarray(points, dtype=np.float64)[:, :2]
+        if not np.all(np.isfinite(xy)):
+            raise BadInput(f"stroke {prim.GetPath()} has NaN or infinite points")
+        strokes[prim.GetName()] = (xy, curves.GetWrapAttr().Get() == "periodic")
+    return strokes
+
+
+# ------------------------------------------------------------------------------- traces
+
+def new_trace_layer(path: Path):
+    """A stage for the trace stage's output at ``path``, its ``/Traces`` scope defined; add
+    each stroke with :func:`write_trace`, then save its root layer."""
+    from pxr import UsdGeom
+
+    stage = new_layer_stage(path)
+    UsdGeom.Scope.Define(stage, TRACES_ROOT)
+    return stage
+
+
+def write_trace(stage, name: str, chain: np.ndarray, *, closed: bool, unsnapped: Sequence[int]) -> None:
+    """One traced stroke: its pixel chain (N, 2), closed or not, and the indices of the
+    stroke's segments that found no ink (kept as drawn)."""
+    from pxr import Gf, Sdf, UsdGeom, Vt
+
+    curve = UsdGeom.BasisCurves.Define(stage, f"{TRACES_ROOT}/{name}")
+    curve.CreateTypeAttr("linear")
+    curve.CreateWrapAttr("periodic" if closed else "nonperiodic")
+    curve.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(float(x), float(y), 0.0) for x, y in chain]))
+    curve.CreateCurveVertexCountsAttr(Vt.IntArray([len(chain)]))
+    curve.GetPrim().CreateAttribute(UNSNAPPED_ATTR, Sdf.ValueTypeNames.IntArray).Set(Vt.IntArray(list(unsnapped)))
+
+
+def read_traces(stage) -> dict[str, tuple[np.ndarray, bool]]:
+    """The traced chains of a trace layer (:func:`write_trace`): {stroke name: ((N, 2) points, closed)}."""
+    from pxr import UsdGeom
+
+    traces = {}
+    for prim in stage.GetPrimAtPath(TRACES_ROOT).GetChildren():
+        curves = UsdGeom.BasisCurves(prim)
+        traces[prim.GetName()] = (np.asarray(curves.GetPointsAttr().Get(), dtype=np.float64)[:, :2],
+                                  curves.GetWrapAttr().Get() == "periodic")
+    return traces
+
+
+def read_unsnapped_segments(stage) -> dict[str, tuple[int, ...]]:
+    """Per traced stroke, the indices of its segments that found no ink (:func:`write_trace`)."""
+    out = {}
+    for prim in stage.GetPrimAtPath(TRACES_ROOT).GetChildren():
+        attr = prim.GetAttribute(UNSNAPPED_ATTR)
+        out[prim.GetName()] = tuple(int(i) for i in (attr.Get() or [])) if attr else ()
+    return out
+
+
+# -------------------------------------------------------------------------------- pairs
+
+#: A pair's ``celtex:model`` that starts so names a curve drawn on the model in parameter
+#: space (§6.3 extra markers and marker points) instead of a detected marker.
+ST_PREFIX = "st:"
+
+
+@dataclass(frozen=True)
+class PairSpec:
+    """A marker pair authored in the markers layer (a prim under the pairs scope)."""
+
+    name: str
+    model: str      # selector: "silhouette:0", "border:u0", "border:u0:1" ..., or "st:<curve prim>"
+    drawing: str    # name of the drawing marker (the stroke prim's name)
+    weight: float
+    path: str = ""          # the pair prim
+    drawing_path: str = ""  # the stroke prim its celtex:drawing targets
+
+
+def define_pair(stage, path: str, *, drawing: str, model: str | None = None, weight: float = 1.0):
+    """Author a marker pair in a markers layer (the form :func:`read_pairs` reads): the model
+    marker's selector (``celtex:model``; pass None to time-sample it yourself), the drawing
+    stroke (``celtex:drawing``) and the pair's weight w_i of eq. (4). Returns the prim."""
+    from pxr import Sdf
+
+    pair = stage.DefinePrim(path)
+    selector = pair.CreateAttribute("celtex:model", Sdf.ValueTypeNames.String)
+    if model is not None:
+        selector.Set(model)
+    pair.CreateRelationship("celtex:drawing").SetTargets([drawing])
+    pair.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(float(weight))
+    return pair
+
+
+def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
+    """The marker pairs at a frame: children of ``pairs_path`` with ``celtex:model`` (a model
+    marker selector), ``celtex:drawing`` (a relationship to a stroke) and ``celtex:weight``
+    (> 0, default 1). A pair whose ``celtex:active`` is false at the frame is left out; a
+    child with neither ``celtex:model`` nor ``celtex:drawing`` is no pair (a scope holding
+    the curves of §6.3's extra markers, say) and is passed over."""
+    from pxr import Usd
+
+    time = Usd.TimeCode(frame)
+    root = stage.GetPrimAtPath(pairs_path)
+    if not root:
+        raise BadInput(f"marker pairs prim {pairs_path} does not exist")
+    pairs = []
+    for prim in root.GetChildren():
+        model = prim.GetAttribute("celtex:model")
+        rel = prim.GetRelationship("celtex:drawing")
+        if not model and not rel:
+            continue
+        active = prim.GetAttribute("celtex:active")
+        if active and active.HasValue() and not active.Get(time):
+            continue
+        targets = rel.GetTargets() if rel else []
+        if not model or not model.Get(time) or len(targets) != 1:
+            raise BadInput(f"marker pair {prim.GetPath()} needs celtex:model (e.g. \"silhouette:0\") and one celtex:drawing target")
+        attr = prim.GetAttribute("celtex:weight")
+        weight = float(attr.Get(time)) if attr and attr.HasValue() else 1.0
+        if not (np.isfinite(weight) and weight > 0.0):
+            raise BadInput(f"marker pair {prim.GetPath()}: celtex:weight must be a positive number, got {weight:g}")
+        pairs.append(PairSpec(prim.GetName(), str(model.Get(time)), targets[0].name, weight,
+                              str(prim.GetPath()), str(targets[0])))
+    return pairs
+
+
+def _ranked(markers: Sequence[MarkerCurve], label: str) -> list[MarkerCurve]:
+    """The markers of one label, longest first (ties keep their order in the layer)."""
+    return sorted((m for m in markers if m.label == label), key=lambda m: -m.length())
+
+
+def model_selectors(markers: Sequence[MarkerCurve]) -> list[tuple[str, MarkerCurve]]:
+    """Every model marker of a frame with the selector that names it (``silhouette:0``,
+    ``border:u0:1``): the same rule :func:`select_model_marker` resolves, so a selector listed
+    here is the marker a pair naming it gets. Labels in order of first appearance."""
+    labels = list(dict.fromkeys(m.label for m in markers))
+    return [(f"{label}:{i}", m) for label in labels for i, m in enumerate(_ranked(markers, label))]
+
+
+def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: float) -> MarkerCurve:
+    """The model marker a selector names: ``<label>[:<index>]``, index 0 being the longest
+    marker of that label on the frame (``silhouette:0``, ``border:u0``, ``border:u0:1``)."""
+    label, _, index = selector.rpartition(":") if selector.rsplit(":", 1)[-1].isdigit() else (selector, "", "0")
+    candidates = _ranked(markers, label)
+    if int(index) >= len(candidates):
+        found = ", ".join(sorted({m.label for m in markers})) or "none"
+        raise BadInput(f"no model marker {selector!r} on frame {frame:g} ({len(candidates)} with label {label!r}; "
+                       f"labels found: {found})")
+    return candidates[int(index)]
+
+
+def read_curve_points(stage, path: str, pairs_path: str, frame: float, what: str) -> tuple[np.ndarray, bool]:
+    """The points (n, 2) of a linear ``BasisCurves`` at the frame (x, y; z ignored) and
+    whether it is closed (``wrap = "periodic"``): the st curve of an extra marker or the
+    one-point stroke of a marker point (§6.3).
+
+    It must lie under the pairs scope: the warp's cache key holds that scope's values (and
+    the model's, the camera's, its upstream markers'), so a curve elsewhere could change
+    without the warp noticing.
+    """
+    from pxr import Sdf, Usd, UsdGeom
+
+    if not Sdf.Path.IsValidPathString(path):
+        raise BadInput(f"{what}: {path!r} is not a prim path")
+    if not Sdf.Path(path).HasPrefix(Sdf.Path(pairs_path)):
+        raise BadInput(f"{what}: {path} must lie under the marker pairs scope {pairs_path} "
+                       "(the warp's cache key covers that scope, not prims elsewhere)")
+    prim = stage.GetPrimAtPath(path)
+    if not prim or not prim.IsA(UsdGeom.BasisCurves):
+        raise BadInput(f"{what}: {path} is not a BasisCurves prim")
+    curves = UsdGeom.BasisCurves(prim)
+    if curves.GetTypeAttr().Get() != UsdGeom.Tokens.linear:
+        raise BadInput(f"{what}: {path} must be a linear BasisCurves")
+    points = curves.GetPointsAttr().Get(Usd.TimeCode(frame))
+    xy = np.asarray(points if points is not None else [], dtype=np.float64).reshape(-1, 3)[:, :2]
+    if len(xy) == 0:
+        raise BadInput(f"{what}: {path} has no points on frame {frame:g}")
+    if not np.all(np.isfinite(xy)):
+        raise BadInput(f"{what}: {path} has NaN or infinite points on frame {frame:g}")
+    return xy, curves.GetWrapAttr().Get() == UsdGeom.Tokens.periodic
