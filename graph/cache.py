@@ -104,8 +104,12 @@ class Cache:
         folder.mkdir(parents=True, exist_ok=True)
         return folder / f"{TMP_PREFIX}{key}.{uuid.uuid4().hex[:8]}.{output}{extension}"
 
-    def commit(self, node_type: str, key: str, written: dict[str, Path], ingredients: dict) -> Entry:
+    def commit(self, node_type: str, key: str, written: dict[str, Path], ingredients: dict, *,
+               messages: list[dict] | None = None) -> Entry:
         """Link the written temporary files into place, then write the manifest last.
+
+        ``messages`` are the node's notes and warnings (graph/messages.py), kept in the
+        manifest so that a later run finding the entry reports them again.
 
         If another process committed the same key first, its files stand (same key, same
         content) and the manifest describes what is actually on disk.
@@ -122,6 +126,7 @@ class Cache:
             tmp.unlink()
             outputs[name] = {"file": final.name, "size": final.stat().st_size, "sha256": sha256_file(final)}
         manifest = {"node_type": node_type, "key": key, "outputs": outputs, "ingredients": ingredients,
+                    "messages": messages or [],
                     "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                     "host": socket.gethostname(), "pid": os.getpid()}
         tmp = folder / f"{TMP_PREFIX}{key}.{uuid.uuid4().hex[:8]}{MANIFEST}"

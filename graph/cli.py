@@ -2,6 +2,12 @@
 
 Exit codes: 0 success; 1 a node failed (the message names node, frame, file and cause);
 2 bad usage or an invalid shot.
+
+Packages add subcommands through the entry-point group ``celtex.commands``: each entry is a
+callable receiving argparse's subparsers, which adds its commands (calling
+:func:`add_shot_arguments` for the usual ``SHOT`` and ``--cache``) and sets ``func`` to a
+function of the parsed arguments returning the exit code. celtex.nodes adds ``celtex
+markers`` so; the engine never imports a node package itself (DESIGN.md).
 """
 
 from __future__ import annotations
@@ -9,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from importlib.metadata import entry_points
 from pathlib import Path
 
 from .cache import Cache
@@ -19,6 +26,24 @@ from .registry import registry
 from .shot import ShotError, load_shot
 
 EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE = 0, 1, 2
+COMMANDS_GROUP = "celtex.commands"
+
+
+def add_shot_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The arguments every shot command takes: the shot layer and ``--cache``."""
+    parser.add_argument("shot", help="the shot layer (shot.usda)")
+    parser.add_argument("--cache", help="cache folder (default: the shot's cacheDir, $CELTEX_CACHE, or .celtex/cache beside the shot)")
+    return parser
+
+
+def shot_frames(shot, spec: str | None) -> list[int]:
+    """The frames a ``--frames`` value names (default: the shot's range); a FrameSpecError
+    (a usage error) when one lies outside the shot's range."""
+    frames = parse_frames(spec) if spec else shot.frames
+    outside = sorted(set(frames) - set(shot.frames))
+    if outside:
+        raise FrameSpecError(f"frames {outside} are outside the shot's range {shot.frames[0]}-{shot.frames[-1]}")
+    return frames
 
 
 def _shot_and_cache(args):
@@ -56,9 +81,48 @@ def cmd_render(args) -> int:
         print(f"  wrote {len(report.written)} output files, e.g. {report.written[-1]}")
     for sheet in report.sheets:
         print(f"  contact sheet: {sheet}")
+    print_messages(report.outcomes.values(), indent="  ")
     for failure in report.failures:
         print(f"celtex: error: {failure}", file=sys.stderr)
     return EXIT_NODE_FAILED if report.failures else EXIT_OK
+
+
+def print_messages(outcomes, *, indent: str = "") -> int:
+    """Print the nodes' notes and warnings of some outcomes, one line each; how many."""
+    from .messages import WARNING, message_lines
+
+    outcomes = list(outcomes)
+    lines = message_lines(outcomes)
+    if lines:
+        warnings = sum(m.level == WARNING for o in outcomes for m in o.messages)
+        print(f"{indent}messages: {warnings} warning{'s' * (warnings != 1)}, {len(lines) - warnings} "
+              f"note{'s' * (len(lines) - warnings != 1)}")
+        for line in lines:
+            print(f"{indent}  {line}")
+    return len(lines)
+
+
+def cmd_messages(args) -> int:
+    from .evaluate import cached_outcome, make_plan
+
+    shot, cache = _shot_and_cache(args)
+    frames = shot_frames(shot, args.frames)
+    plan = make_plan(shot, frames, cache)
+    found, missing = [], 0
+    for task in plan.tasks.values():
+        entry = cache.lookup(task.node_type, task.key)
+        if entry is None:
+            missing += 1
+        else:
+            found.append(cached_outcome(task, entry))
+    if not print_messages(found):
+        print("no messages")
+    if missing:
+        print(f"celtex: {missing} of {len(plan.tasks)} tasks of these frames are not in the cache "
+              f"(not rendered yet, or failed): `celtex render` them first", file=sys.stderr)
+    for failure in plan.failures:
+        print(f"celtex: error: {failure}", file=sys.stderr)
+    return EXIT_NODE_FAILED if plan.failures else EXIT_OK
 
 
 def cmd_frame(args) -> int:
@@ -201,10 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     def shot_command(name, help_text):
-        p = sub.add_parser(name, help=help_text)
-        p.add_argument("shot", help="the shot layer (shot.usda)")
-        p.add_argument("--cache", help="cache folder (default: the shot's cacheDir, $CELTEX_CACHE, or .celtex/cache beside the shot)")
-        return p
+        return add_shot_arguments(sub.add_parser(name, help=help_text))
 
     for name, help_text in (("render", "render frames of a shot"), ("frame", "render one frame in this process")):
         p = shot_command(name, help_text)
@@ -236,6 +297,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = shot_command("graph", "print the shot's node graph")
     p.add_argument("--dot", action="store_true", help="write Graphviz text")
     p.set_defaults(func=cmd_graph)
+    p = shot_command("messages", "list the nodes' warnings and notes of rendered frames again, from the cache")
+    p.add_argument("--frames", help="frames to list, e.g. 1-23,30-40x2 (default: the shot's range)")
+    p.set_defaults(func=cmd_messages)
     p = shot_command("contact-sheet", "stack the rendered frames of the shot's sheet outputs again")
     p.add_argument("--out", type=Path, help="the folder the frames were rendered under (render --out)")
     p.set_defaults(func=cmd_contact_sheet)
@@ -262,6 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cache", help="cache folder (default: $CELTEX_CACHE or ./.celtex/cache)")
     p.add_argument("--older-than", type=float, metavar="DAYS", help="gc: also remove entries not used for DAYS")
     p.set_defaults(func=cmd_cache)
+    for ep in sorted(entry_points(group=COMMANDS_GROUP), key=lambda e: e.name):
+        ep.load()(sub)
     return parser
 
 

@@ -8,7 +8,8 @@ a shot's parameters, the ``celtex nodes`` listing, and the cache key (Gaffer's h
 hash appends exactly what compute reads, so dependencies can never go stale).
 
 ``compute(ctx)`` receives a :class:`ComputeContext`: resolved parameter values, the paths
-of the upstream files on its wires, and a path to write each output to.
+of the upstream files on its wires, and a path to write each output to; it reports what a
+user must see with ``ctx.warn(text, where=(x, y), subject="outline")`` or ``ctx.note(...)``.
 """
 
 from __future__ import annotations
@@ -105,8 +106,17 @@ class ComputeContext(Protocol):
     def stage(self):
         """The composed shot stage (``Usd.Stage``), for ``prim`` parameters."""
 
+    def warn(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None:
+        """Report something a user must act on (a stroke that found no ink, a fit relaxed at a
+        kink): ``where`` a point (x, y) in image pixels, ``subject`` the stroke or marker name.
+        Shown in the render summary with node and frame, kept in the cache manifest (a cached
+        result shows it again) and listed by ``celtex messages``. The node still succeeds."""
+
+    def note(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None:
+        """Report something worth knowing, shown like :meth:`warn` at the level ``note``."""
+
     def log(self, message: str) -> None:
-        """Report something worth a user's attention (shown with node and frame)."""
+        """The same as ``note(message)``."""
 
 
 class NodeType:

@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .cache import Cache
+from .cache import Cache, Entry
 from .errors import BadInput, NodeFailure
 from .keys import hash_ingredients, node_ingredients
+from .messages import NOTE, WARNING, Message, manifest_messages
 from .shot import Shot
 
 
@@ -50,8 +51,13 @@ class Outcome:
     frame: int
     status: str  # "computed" | "cached" | "failed" | "skipped"
     seconds: float = 0.0
-    messages: list[str] = field(default_factory=list)
+    messages: list[Message] = field(default_factory=list)  # the node's notes and warnings (messages.py)
     error: NodeFailure | None = None
+
+
+def cached_outcome(task: Task, entry: Entry) -> Outcome:
+    """A task found in the cache: its entry's messages are reported again."""
+    return Outcome(task.key, task.node, task.frame, "cached", messages=manifest_messages(entry.manifest))
 
 
 def needed_nodes(shot: Shot) -> list[str]:
@@ -102,7 +108,7 @@ class Context:
     resolution: tuple[int, int]
     _outputs: dict[str, Path]
     _shot: Shot
-    messages: list[str] = field(default_factory=list)
+    messages: list[Message] = field(default_factory=list)
 
     def output(self, name: str) -> Path:
         return self._outputs[name]
@@ -110,14 +116,20 @@ class Context:
     def stage(self):
         return self._shot.stage
 
+    def warn(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None:
+        self.messages.append(Message(WARNING, text, where, subject))
+
+    def note(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None:
+        self.messages.append(Message(NOTE, text, where, subject))
+
     def log(self, message: str) -> None:
-        self.messages.append(message)
+        self.note(message)
 
 
 def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
     """Find ``task``'s committed entry, or compute and commit it."""
-    if cache.lookup(task.node_type, task.key) is not None:
-        return Outcome(task.key, task.node, task.frame, "cached")
+    if (entry := cache.lookup(task.node_type, task.key)) is not None:
+        return cached_outcome(task, entry)
     node = shot.nodes[task.node]
     inputs = {}
     for name, wires in task.inputs.items():
@@ -131,7 +143,7 @@ def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
     start = time.perf_counter()
     try:
         node.type().compute(ctx)
-        cache.commit(task.node_type, task.key, written, task.ingredients)
+        cache.commit(task.node_type, task.key, written, task.ingredients, messages=[m.to_json() for m in ctx.messages])
     except Exception as exc:  # any failure of a node is reported, never half-committed
         cache.discard(written)
         file = getattr(exc, "file", None) or getattr(exc, "filename", None)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import Cache
-from .evaluate import Outcome, Plan, Task, make_plan, run_task
+from .evaluate import Outcome, Plan, Task, cached_outcome, make_plan, run_task
 from .history import History, explain_change
 from .shot import Shot, load_shot
 
@@ -119,8 +119,8 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
                 if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
                     outcomes[key] = Outcome(key, task.node, task.frame, "skipped")
                     progress.update(outcomes[key])
-                elif cache.lookup(task.node_type, key) is not None:
-                    outcomes[key] = Outcome(key, task.node, task.frame, "cached")
+                elif (entry := cache.lookup(task.node_type, key)) is not None:
+                    outcomes[key] = cached_outcome(task, entry)
                     progress.update(outcomes[key])
                 else:
                     running[pool.submit(_run_in_worker, task)] = task

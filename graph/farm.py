@@ -33,7 +33,7 @@ from pathlib import Path
 
 from .cache import Cache
 from .errors import MissingExtra, NodeFailure
-from .evaluate import Outcome, Plan, Task
+from .evaluate import Outcome, Plan, Task, cached_outcome
 from .shot import Shot, load_shot
 
 #: ``--scheduler`` value that starts a local cluster for the run.
@@ -156,7 +156,7 @@ def run_dask(shot: Shot, plan: Plan, cache: Cache, progress, *, scheduler: str =
 
     for u in units:  # entries already committed need no worker, as in the local pool
         if all(d in finished for d in u.deps) and all(cache.lookup(t.node_type, t.key) is not None for t in u.tasks):
-            record(u.name, [Outcome(t.key, t.node, t.frame, "cached") for t in u.tasks])
+            record(u.name, [cached_outcome(t, cache.lookup(t.node_type, t.key)) for t in u.tasks])
 
     if len(finished) == len(units):
         return outcomes

@@ -295,6 +295,8 @@ class TraceNode(NodeType):
                                   snap_radius=ctx.params["snap_radius"], cost=cost)
             chain = result.chain[:-1] if closed and len(result.chain) > 2 else result.chain
             if result.unsnapped_segments:
-                ctx.log(f"stroke {name!r}: segments {list(result.unsnapped_segments)} found no ink; kept as drawn")
+                first = result.unsnapped_segments[0]
+                ctx.warn(f"stroke segments {list(result.unsnapped_segments)} found no ink; kept as drawn",
+                         where=tuple((stroke[first] + stroke[first + 1]) / 2), subject=name)
             write_trace(stage, name, chain, closed=closed, unsnapped=result.unsnapped_segments)
         stage.GetRootLayer().Save()

@@ -74,6 +74,23 @@ class ToySum(NodeType):
         ctx.output("frame").write_text(json.dumps({"frame": ctx.frame}))
 
 
+class ToyWarn(NodeType):
+    name = "toy_warn"
+    version = 1
+    doc = "Passes its input on; warns (at a place, about a subject) when it exceeds a limit, and notes it."
+    inputs = (Input("src", "json", "upstream number"),)
+    params = (Param("limit", "float", 15.0, "warn above this"),)
+    outputs = (Output("data", "json", "the same number"),)
+    frame_varying = True
+
+    def compute(self, ctx):
+        (src,) = _read(ctx.inputs["src"])
+        if src["value"] > ctx.params["limit"]:
+            ctx.warn(f"value {src['value']:g} is above {ctx.params['limit']:g}", where=(12, 34.5), subject="dial")
+        ctx.log(f"saw {src['value']:g}")
+        ctx.output("data").write_text(json.dumps({"value": src["value"]}))
+
+
 def register(registry):
-    for t in (ToySource, ToyScale, ToySum):
+    for t in (ToySource, ToyScale, ToySum, ToyWarn):
         registry.register(t)
