@@ -64,6 +64,9 @@ class Input:
     doc: str
     optional: bool = False
     multiple: bool = False  # several ordered connections (e.g. composite's layers)
+    #: the node still runs when this wire's upstream fails: the input is then empty and
+    #: ``ctx.failures[name]`` says why (the contact row of a frame whose warp failed)
+    fallible: bool = False
 
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
@@ -99,6 +102,7 @@ class ComputeContext(Protocol):
     params: dict[str, Any]           # resolved at the frame; assets as absolute Paths
     inputs: dict[str, list[Path]]    # upstream files per wire, in connection order
     resolution: tuple[int, int]      # the shot's (width, height)
+    failures: dict[str, list[str]]   # fallible inputs whose upstream failed: the failure messages
 
     def output(self, name: str) -> Path:
         """Where to write output ``name`` (a temporary file the engine commits)."""

@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import Cache
-from .evaluate import Outcome, Plan, Task, cached_outcome, make_plan, run_task
+from .evaluate import (
+    Outcome, Plan, Task, cached_outcome, make_plan, run_task, skipped_outcome, upstream_failures,
+)
 from .history import History, explain_change
 from .shot import Shot, load_shot
 
@@ -79,10 +81,8 @@ def run_serial(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress,
     """Run ``tasks`` in order in this process; ``upstream`` holds outcomes of tasks run elsewhere."""
     outcomes: dict[str, Outcome] = dict(upstream or {})
     for task in tasks:
-        if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
-            outcome = Outcome(task.key, task.node, task.frame, "skipped")
-        else:
-            outcome = run_task(shot, task, cache)
+        failures = upstream_failures(task, outcomes)
+        outcome = skipped_outcome(task, failures) or run_task(shot, task, cache, failures)
         outcomes[task.key] = outcome
         progress.update(outcome)
     return {task.key: outcomes[task.key] for task in tasks}
@@ -96,8 +96,8 @@ def _init_worker(shot_path: str, cache_dir: str) -> None:
     _WORKER["cache"] = Cache(Path(cache_dir))
 
 
-def _run_in_worker(task: Task) -> Outcome:
-    return run_task(_WORKER["shot"], task, _WORKER["cache"])
+def _run_in_worker(task: Task, failures: dict) -> Outcome:
+    return run_task(_WORKER["shot"], task, _WORKER["cache"], failures)
 
 
 def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, workers: int) -> dict[str, Outcome]:
@@ -116,14 +116,15 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
                 if any(d in pending or d in running_keys for d in task.deps):
                     continue
                 del pending[key]
-                if any(outcomes[d].status in ("failed", "skipped") for d in task.deps):
-                    outcomes[key] = Outcome(key, task.node, task.frame, "skipped")
+                failures = upstream_failures(task, outcomes)
+                if (skipped := skipped_outcome(task, failures)) is not None:
+                    outcomes[key] = skipped
                     progress.update(outcomes[key])
-                elif (entry := cache.lookup(task.node_type, key)) is not None:
+                elif not failures and (entry := cache.lookup(task.node_type, key)) is not None:
                     outcomes[key] = cached_outcome(task, entry)
                     progress.update(outcomes[key])
                 else:
-                    running[pool.submit(_run_in_worker, task)] = task
+                    running[pool.submit(_run_in_worker, task, failures)] = task
                     running_keys.add(key)
             if not running:
                 continue
@@ -145,7 +146,7 @@ def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome],
             key = keys[out.node]
             if outcomes[key].status not in ("computed", "cached"):
                 continue
-            entry = cache.lookup(shot.nodes[out.node].type.name, key)
+            entry = cache.lookup(shot.nodes[out.node].type.name, outcomes[key].entry_key or key)
             dest = shot.output_path(out, frame, out_dir)
             dest.parent.mkdir(parents=True, exist_ok=True)
             tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:8]}")

@@ -3,7 +3,9 @@ model | the final frame, side by side, so an artist reviews a shot at a glance.
 
 :class:`ContactRowNode` makes one frame's row (a PNG); :func:`assemble_contact_sheet` stacks
 the rows of a shot's frames into one sheet (``celtex render`` does it when the shot has an
-output fed by a contact_row node).
+output fed by a contact_row node). A row is drawn for every frame, also where the warp (or
+anything before the render) failed: the drawing and the uv-image with what markers there
+are, and the failure in words where the warped model would be.
 """
 
 from __future__ import annotations
@@ -14,13 +16,15 @@ import numpy as np
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
+from celtex.nodes.annotate import Label, draw_labels, draw_paragraphs
 from celtex.nodes.composite import over, preview
 from celtex.nodes.imageio import ImageReadError, read_image, write_png8
-from celtex.nodes.markers_layer import read_marker_layer
+from celtex.nodes.markers_layer import model_selectors, read_marker_layer
 from celtex.nodes.node_io import read_passes
 
 MODEL_MARKER_COLOUR = (0.9, 0.1, 0.1)
 DRAWING_MARKER_COLOUR = (0.1, 0.35, 1.0)
+FAILURE_COLOUR = (0.7, 0.05, 0.05)
 
 
 def draw_polyline(image: np.ndarray, points: np.ndarray, colour, *, width: float = 1.5, closed: bool = False) -> None:
@@ -64,6 +68,27 @@ def uv_panel(uv_images: Sequence[dict[str, np.ndarray]]) -> np.ndarray:
     return panel
 
 
+def marker_points(marker) -> np.ndarray:
+    """A marker curve sampled densely enough to draw (32 points per control point)."""
+    return marker.evaluate(np.linspace(0.0, 1.0, 32 * marker.n_control, endpoint=not marker.closed))
+
+
+def selector_labels(markers, *, size: int = 11) -> list[Label]:
+    """A label per model marker with its selector, anchored along the curve (mid-length first)."""
+    labels = []
+    for selector, marker in model_selectors(markers):
+        xy = marker.evaluate(np.array([0.5, 0.25, 0.75, 0.1, 0.9, 0.0]))
+        labels.append(Label(selector, [tuple(p) for p in xy], MODEL_MARKER_COLOUR))
+    return labels
+
+
+def failure_panel(shape: tuple[int, int], failures: Sequence[str]) -> np.ndarray:
+    """A light card with the failures written on it, for the panel a failure left empty."""
+    panel = np.full(shape + (3,), 0.92)
+    draw_paragraphs(panel, [("Not warped:", FAILURE_COLOUR)] + [(text, FAILURE_COLOUR) for text in failures], size=12)
+    return panel
+
+
 def on_grey(rgba_display: np.ndarray) -> np.ndarray:
     """Straight-alpha display RGBA over a light grey card."""
     alpha = rgba_display[..., 3:4]
@@ -84,39 +109,48 @@ class ContactRowNode(NodeType):
     """One frame's row of a contact sheet, for review."""
 
     name = "contact_row"
-    version = 2  # 2: several layers' uv-images and model markers
+    version = 3  # 3: model markers labelled by selector; a row (with the failure) where the warp failed
     doc = "Drawing | model with model (red) and drawing (blue) markers | warped textured model | final frame."
     inputs = (
         Input("ink", "exr", "the drawing's ink matte"),
         Input("uv", "exr", "the uv-image of each layer's model", multiple=True),
-        Input("model_markers", "usd", "the model markers each layer's warp used", multiple=True),
-        Input("drawing_markers", "usd", "the drawing markers"),
-        Input("layers", "exr", "the rendered layers", multiple=True),
-        Input("frame", "exr", "the composited frame"),
+        Input("model_markers", "usd", "the model markers each layer's warp used", multiple=True, fallible=True),
+        Input("drawing_markers", "usd", "the drawing markers", fallible=True),
+        Input("layers", "exr", "the rendered layers", multiple=True, fallible=True),
+        Input("frame", "exr", "the composited frame", fallible=True),
     )
     params = (Param("scale", "float", 1.0, "panel size relative to the shot's resolution", range=(0.1, 1.0)),)
     outputs = (Output("row", "png", "the row: four panels side by side"),)
 
     def compute(self, ctx) -> None:
+        failures = list(dict.fromkeys(text for texts in ctx.failures.values() for text in texts))
         try:
             ink = read_image(ctx.inputs["ink"][0]).pixels
             layers = [read_image(p) for p in ctx.inputs["layers"]]
-            frame = read_image(ctx.inputs["frame"][0]).pixels
+            frame = read_image(ctx.inputs["frame"][0]).pixels if ctx.inputs["frame"] else None
         except ImageReadError as exc:
             raise BadInput(exc.message, file=str(exc.path)) from None
         drawing = np.repeat(1.0 - ink[..., 3:4], 3, axis=2)  # the ink, black on white
         model = uv_panel([read_passes(path, ("u", "v", "id", "Z"))[0] for path in ctx.inputs["uv"]])
-        curves = [(path, MODEL_MARKER_COLOUR) for path in ctx.inputs["model_markers"]]
-        for path, colour in curves + [(ctx.inputs["drawing_markers"][0], DRAWING_MARKER_COLOUR)]:
+        labels = []
+        for path in ctx.inputs["model_markers"]:
+            markers = read_marker_layer(path)[0]
+            for marker in markers:
+                draw_polyline(model, marker_points(marker), MODEL_MARKER_COLOUR, closed=marker.closed)
+            labels += selector_labels(markers)
+        for path in ctx.inputs["drawing_markers"]:
             for marker in read_marker_layer(path)[0]:
-                xy = marker.evaluate(np.linspace(0.0, 1.0, 32 * marker.n_control, endpoint=not marker.closed))
-                draw_polyline(model, xy, colour, closed=marker.closed)
-                if colour == DRAWING_MARKER_COLOUR:
-                    draw_polyline(drawing, xy, colour, width=1.0, closed=marker.closed)
-        beauty = np.zeros_like(frame)
-        for layer in layers:
-            beauty = over(np.stack([layer.channel(c) for c in "RGBA"], axis=-1), beauty)
-        warped, final = on_grey(preview(beauty)), on_grey(preview(frame))
+                draw_polyline(model, marker_points(marker), DRAWING_MARKER_COLOUR, closed=marker.closed)
+                draw_polyline(drawing, marker_points(marker), DRAWING_MARKER_COLOUR, width=1.0, closed=marker.closed)
+        draw_labels(model, labels, size=11)
+        if failures or frame is None:
+            warped = failure_panel(drawing.shape[:2], failures)
+            final = np.full_like(drawing, 0.8)
+        else:
+            beauty = np.zeros_like(frame)
+            for layer in layers:
+                beauty = over(np.stack([layer.channel(c) for c in "RGBA"], axis=-1), beauty)
+            warped, final = on_grey(preview(beauty)), on_grey(preview(frame))
         row = contact_row([drawing, model, warped, final])
         scale = ctx.params["scale"]
         if scale < 1.0:

@@ -36,7 +36,7 @@ import numpy as np
 
 from celtex.graph.errors import BadInput
 from celtex.nodes import bspline
-from celtex.nodes.curves import Chain, MarkerCurve
+from celtex.nodes.curves import MODEL_LABELS, Chain, MarkerCurve
 from celtex.nodes.node_io import PERIODIC_U, PERIODIC_V, new_layer_stage, open_layer_stage
 
 LABEL_ATTR = "celtex:label"
@@ -437,8 +437,10 @@ def _ranked(markers: Sequence[MarkerCurve], label: str) -> list[MarkerCurve]:
 def model_selectors(markers: Sequence[MarkerCurve]) -> list[tuple[str, MarkerCurve]]:
     """Every model marker of a frame with the selector that names it (``silhouette:0``,
     ``border:u0:1``): the same rule :func:`select_model_marker` resolves, so a selector listed
-    here is the marker a pair naming it gets. Labels in order of first appearance."""
-    labels = list(dict.fromkeys(m.label for m in markers))
+    here is the marker a pair naming it gets. Silhouettes first, then the borders (u0, u1,
+    v0, v1), then any other label."""
+    labels = sorted(dict.fromkeys(m.label for m in markers),
+                    key=lambda label: MODEL_LABELS.index(label) if label in MODEL_LABELS else len(MODEL_LABELS))
     return [(f"{label}:{i}", m) for label in labels for i, m in enumerate(_ranked(markers, label))]
 
 

@@ -431,10 +431,10 @@ def test_every_listed_selector_names_its_marker_longest_first():
     markers = [_line("border:u0", 10, 0), _line("silhouette", 50, 1), _line("border:u0", 30, 2),
                _line("border:v1", 5, 3), _line("border:u0", 20, 4)]
     named = model_selectors(markers)
-    assert [s for s, _ in named] == ["border:u0:0", "border:u0:1", "border:u0:2", "silhouette:0", "border:v1:0"]
+    assert [s for s, _ in named] == ["silhouette:0", "border:u0:0", "border:u0:1", "border:u0:2", "border:v1:0"]
     assert [round(m.length()) for s, m in named if s.startswith("border:u0")] == [30, 20, 10]
     for selector, marker in named:
         assert select_model_marker(markers, selector, 1) is marker
-    assert select_model_marker(markers, "border:u0", 1) is named[0][1]  # no index: the longest
+    assert select_model_marker(markers, "border:u0", 1) is named[1][1]  # no index: the longest
     with pytest.raises(BadInput, match="no model marker 'border:u0:3' on frame 1"):
         select_model_marker(markers, "border:u0:3", 1)

@@ -91,6 +91,18 @@ class ToyWarn(NodeType):
         ctx.output("data").write_text(json.dumps({"value": src["value"]}))
 
 
+class ToyReport(NodeType):
+    name = "toy_report"
+    version = 1
+    doc = "Reports its input, or, where the upstream failed, why (a fallible input, as the contact row's)."
+    inputs = (Input("src", "json", "upstream number", fallible=True),)
+    outputs = (Output("data", "json", "the number, or the upstream failures"),)
+
+    def compute(self, ctx):
+        values = [item["value"] for item in _read(ctx.inputs["src"])]
+        ctx.output("data").write_text(json.dumps({"values": values, "failures": ctx.failures.get("src", [])}))
+
+
 def register(registry):
-    for t in (ToySource, ToyScale, ToySum, ToyWarn):
+    for t in (ToySource, ToyScale, ToySum, ToyWarn, ToyReport):
         registry.register(t)
