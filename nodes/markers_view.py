@@ -8,13 +8,12 @@ markers, the marker pairs and whether each resolves, asked of the warp's own
 :func:`~celtex.nodes.warp.frame_markers` — evaluating the stages it needs through the engine
 (:func:`celtex.graph.evaluate.pull`: cached as in a render), never the warp itself, so it works
 on a shot with no pairs yet. :func:`list_text` says it in words, :func:`preview_image` draws
-it on the scan. The commands are added to ``celtex`` through the ``celtex.commands`` entry
-point (:func:`add_commands`).
+it on the scan. :func:`cmd_list` and :func:`cmd_preview` are ``celtex markers list|preview``
+(added to ``celtex`` by :mod:`celtex.nodes.commands`).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -322,20 +321,3 @@ def cmd_preview(args) -> int:
         f"{layer.warp}: {len(layer.markers)} model markers, {sum(p.problem is None for p in layer.pairs)} of "
         f"{len(layer.pairs)} pairs resolve" for layer in view.layers))
     return 0
-
-
-def add_commands(subparsers) -> None:
-    """The ``celtex.commands`` entry point: adds ``celtex markers list|preview``."""
-    from celtex.graph.cli import add_shot_arguments
-
-    markers = subparsers.add_parser("markers", help="see a frame's model markers, strokes, traces and pairs")
-    sub = markers.add_subparsers(dest="markers_command", required=True)
-    for name, help_text, func in (
-            ("list", "print the frame's model markers (selector, kind, shape, length, box), strokes and pairs", cmd_list),
-            ("preview", "draw the frame's markers, labelled, on its scan", cmd_preview)):
-        p = add_shot_arguments(sub.add_parser(name, help=help_text))
-        p.add_argument("--frame", type=int, help="the frame (default: the shot's first)")
-        p.add_argument("--warp", metavar="NODE", help="only this warp node's markers (default: every warp's)")
-        if name == "preview":
-            p.add_argument("-o", "--output", type=Path, required=True, help="the PNG to write")
-        p.set_defaults(func=func)
