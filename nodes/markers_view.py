@@ -115,23 +115,24 @@ def frame_view(shot, cache, frame: int, *, warp: str | None = None) -> FrameView
 
     warps = warp_nodes(shot, warp)
     model_nodes = {w: _wire(shot, w, "model_markers") for w in warps}
-    drawing_node = _wire(shot, warps[0], "drawing_markers")
-    trace_node = _upstream_of_type(shot, drawing_node, TraceNode.name) if drawing_node else None
-    ink_node = _wire(shot, trace_node, "ink") if trace_node else None
-    wanted = [n for n in [*model_nodes.values(), drawing_node, trace_node, ink_node] if n]
+    drawing_nodes = {w: _wire(shot, w, "drawing_markers") for w in warps}
+    trace_nodes = list(dict.fromkeys(t for d in drawing_nodes.values() if d
+                                     if (t := _upstream_of_type(shot, d, TraceNode.name))))
+    ink_node = _wire(shot, trace_nodes[0], "ink") if trace_nodes else None
+    wanted = [n for n in [*model_nodes.values(), *drawing_nodes.values(), *trace_nodes, ink_node] if n]
     entries, outcomes = pull(shot, frame, cache, list(dict.fromkeys(wanted)))
 
     ink = read_image(entries[ink_node].files["ink"]).channel("A") if ink_node else None
-    strokes, strokes_scope, traces, unsnapped = {}, None, {}, {}
-    if trace_node:
+    strokes, scopes, traces, unsnapped = {}, [], {}, {}
+    for trace_node in trace_nodes:
         node = shot.nodes[trace_node]
-        strokes_scope = shot.param_value(node, node.type.param("strokes"), frame)
-        strokes = read_strokes(shot.stage, strokes_scope, frame)
+        scopes.append(shot.param_value(node, node.type.param("strokes"), frame))
+        strokes.update(read_strokes(shot.stage, scopes[-1], frame))
         stage = open_layer_stage(entries[trace_node].files["traces"])
-        traces, unsnapped = read_traces(stage), read_unsnapped_segments(stage)
-    drawing = {}
-    if drawing_node:
-        drawing = {m.label: m for m in read_marker_layer(entries[drawing_node].files["markers"])[0]}
+        traces.update(read_traces(stage))
+        unsnapped.update(read_unsnapped_segments(stage))
+    drawing_of = {d: {m.label: m for m in read_marker_layer(entries[d].files["markers"])[0]}
+                  for d in dict.fromkeys(drawing_nodes.values()) if d}
 
     layers = []
     for w in warps:
@@ -150,7 +151,7 @@ def frame_view(shot, cache, frame: int, *, warp: str | None = None) -> FrameView
         for spec in specs:
             try:
                 (marker,) = frame_markers(shot.stage, [spec], params["pairs"], frame, model_markers=markers,
-                                          drawing_markers=drawing, mesh=mesh, camera=camera,
+                                          drawing_markers=drawing_of.get(drawing_nodes[w], {}), mesh=mesh, camera=camera,
                                           samples=params["samples"], periodic=periodic)
                 layer.pairs.append(PairView(spec, marker))
             except BadInput as exc:
@@ -159,8 +160,9 @@ def frame_view(shot, cache, frame: int, *, warp: str | None = None) -> FrameView
             layer.problem = f"no marker pairs under {params['pairs']}: the warp cannot run on this frame"
         layers.append(layer)
     messages = [(o.node, o.frame, m) for o in outcomes for m in o.messages]
-    return FrameView(shot.path, frame, shot.resolution, ink, strokes, strokes_scope, traces, unsnapped, drawing,
-                     layers, messages)
+    drawing = {name: m for markers in drawing_of.values() for name, m in markers.items()}
+    return FrameView(shot.path, frame, shot.resolution, ink, strokes, ", ".join(scopes) or None, traces, unsnapped,
+                     drawing, layers, messages)
 
 
 # ------------------------------------------------------------------------------- words
