@@ -21,7 +21,8 @@ file per frame, and its parameters hold for the whole shot.
 
 ``compute(ctx)`` receives a :class:`ComputeContext`: resolved parameter values, the paths
 of the upstream files on its wires, a path to write each output to, and the shot's stage
-masked to the prims its ``prim`` parameters name.
+masked to the prims its ``prim`` parameters name; it reports what a user must see with
+``ctx.warn(text, where=(x, y), subject="outline")`` or ``ctx.note(...)``.
 """
 
 from __future__ import annotations
@@ -99,6 +100,9 @@ class Input:
     doc: str
     optional: bool = False
     multiple: bool = False  # several ordered connections (e.g. composite's layers)
+    #: the node still runs when this wire's upstream fails: the input is then empty and
+    #: ``ctx.failures[name]`` says why (the contact row of a frame whose warp failed)
+    fallible: bool = False
 
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
@@ -160,6 +164,7 @@ class ComputeContext(Protocol):
     params: dict[str, Any]           # resolved at the frame; assets as absolute Paths
     inputs: dict[str, list[Path]]    # upstream files per wire, in connection order (per-shot: one a frame)
     resolution: tuple[int, int]      # the shot's (width, height)
+    failures: dict[str, list[str]]   # fallible inputs whose upstream failed: the failure messages
 
     def output(self, name: str) -> Path:
         """Where to write output ``name`` (a temporary file the engine commits)."""
@@ -168,8 +173,17 @@ class ComputeContext(Protocol):
         """The shot stage (``Usd.Stage``) masked to the prims the ``prim`` parameters name:
         nothing else is on it, since nothing else is in the key."""
 
+    def warn(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None:
+        """Report something a user must act on (a stroke that found no ink, a fit relaxed at a
+        kink): ``where`` a point (x, y) in image pixels, ``subject`` the stroke or marker name.
+        Shown in the render summary with node and frame, kept in the cache manifest (a cached
+        result shows it again) and listed by ``celtex messages``. The node still succeeds."""
+
+    def note(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None:
+        """Report something worth knowing, shown like :meth:`warn` at the level ``note``."""
+
     def log(self, message: str) -> None:
-        """Report something worth a user's attention (shown with node and frame)."""
+        """The same as ``note(message)``."""
 
 
 class NodeType:

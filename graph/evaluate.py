@@ -15,6 +15,11 @@ Compute sees what the key covers and nothing else: the stage it is handed is the
 layer stack opened again with a population mask of the prims its ``prim`` parameters name
 (:meth:`celtex.graph.shot.Shot.masked_stage`), so a prim it never declared is not there to
 be read, and a result cannot go stale by reading one.
+
+A task whose upstream failed is skipped (:func:`skipped_outcome`), unless the failure is only
+on inputs its node declares ``fallible``: it then runs without them, told why
+(``ctx.failures``), and its entry is keyed by those failures too (:func:`degraded_key`), so
+it is never taken for the full result (the contact row drawn for a frame whose warp failed).
 """
 
 from __future__ import annotations
@@ -25,10 +30,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .cache import Cache
+from .cache import Cache, Entry
 from .declare import NodeType
 from .errors import BadInput, NodeFailure
 from .keys import hash_ingredients, node_ingredients
+from .messages import NOTE, WARNING, Message, manifest_messages
 from .provenance import writing_outputs
 from .shot import Shot
 
@@ -43,6 +49,7 @@ class Task:
     params: dict
     inputs: dict[str, list[tuple[str, str, str]]]  # input -> [(upstream type, key, output)], frame by frame when per-shot
     frames: tuple[int, ...] = ()  # the frames a per-shot task's inputs hold, in order
+    fallible: tuple[str, ...] = ()  # inputs whose upstream may fail without skipping this task
 
     @property
     def deps(self) -> list[str]:
@@ -64,8 +71,45 @@ class Outcome:
     frame: int | None
     status: str  # "computed" | "cached" | "failed" | "skipped"
     seconds: float = 0.0
-    messages: list[str] = field(default_factory=list)
+    messages: list[Message] = field(default_factory=list)  # the node's notes and warnings (messages.py)
     error: NodeFailure | None = None
+    blocked_by: NodeFailure | None = None  # skipped: the upstream failure it waited on
+    entry_key: str | None = None  # run without a failed fallible upstream: the key of its entry
+
+
+def cached_outcome(task: Task, entry: Entry) -> Outcome:
+    """A task found in the cache: its entry's messages are reported again."""
+    return Outcome(task.key, task.node, task.frame, "cached", messages=manifest_messages(entry.manifest),
+                   entry_key=entry.key if entry.key != task.key else None)
+
+
+def upstream_failures(task: Task, outcomes: dict[str, Outcome]) -> dict[str, list[NodeFailure]]:
+    """Per input of ``task``, the failures of its upstream tasks (for a skipped one, the
+    failure it waited on); inputs whose upstream all succeeded, or ran elsewhere before
+    (a per-shot task's earlier frames, committed), are absent."""
+    failures: dict[str, list[NodeFailure]] = {}
+    for name, wires in task.inputs.items():
+        for _, key, _ in wires:
+            upstream = outcomes.get(key)
+            if upstream is not None and upstream.status in ("failed", "skipped"):
+                failure = upstream.error or upstream.blocked_by or NodeFailure(
+                    upstream.node, "", upstream.frame, "did not run")
+                failures.setdefault(name, []).append(failure)
+    return failures
+
+
+def skipped_outcome(task: Task, failures: dict[str, list[NodeFailure]]) -> Outcome | None:
+    """The outcome of a task an upstream failure stops, or None when it may run: nothing
+    upstream failed, or only on its fallible inputs."""
+    blocking = [f for name, fs in failures.items() if name not in task.fallible for f in fs]
+    return Outcome(task.key, task.node, task.frame, "skipped", blocked_by=blocking[0]) if blocking else None
+
+
+def degraded_key(task: Task, failures: dict[str, list[NodeFailure]]) -> str:
+    """The key of a task's result made without its failed fallible inputs: its ingredients
+    and the failures, so that it never stands for the full result."""
+    return hash_ingredients({**task.ingredients,
+                             "failed_upstream": {name: sorted(str(f) for f in fs) for name, fs in sorted(failures.items())}})
 
 
 def needed_nodes(shot: Shot) -> list[str]:
@@ -105,7 +149,8 @@ def make_plan(shot: Shot, frames: list[int], cache: Cache, nodes: list[str] | No
                 break
             key = hash_ingredients(ingredients)
             keys[path] = key
-            plan.tasks.setdefault(key, Task(key, path, node.type.name, frame, ingredients, params, inputs))
+            fallible = tuple(i.name for i in node.type.inputs if i.fallible)
+            plan.tasks.setdefault(key, Task(key, path, node.type.name, frame, ingredients, params, inputs, fallible=fallible))
         else:
             plan.keys[frame] = keys
     return plan
@@ -158,7 +203,8 @@ class Context:
     resolution: tuple[int, int]
     _outputs: dict[str, Path]
     _stage: Any
-    messages: list[str] = field(default_factory=list)
+    messages: list[Message] = field(default_factory=list)
+    failures: dict[str, list[str]] = field(default_factory=dict)
 
     def output(self, name: str) -> Path:
         return self._outputs[name]
@@ -166,38 +212,52 @@ class Context:
     def stage(self):
         return self._stage
 
+    def warn(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None:
+        self.messages.append(Message(WARNING, text, where, subject))
+
+    def note(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None:
+        self.messages.append(Message(NOTE, text, where, subject))
+
     def log(self, message: str) -> None:
-        self.messages.append(message)
+        self.note(message)
 
 
-def compute_context(shot: Shot, task: Task, inputs: dict[str, list[Path]], outputs: dict[str, Path]) -> Context:
+def compute_context(shot: Shot, task: Task, inputs: dict[str, list[Path]], outputs: dict[str, Path],
+                    failures: dict[str, list[NodeFailure]]) -> Context:
     """What ``task``'s compute is handed: its resolved parameters, its upstream files, where
-    to write, and the shot's stage masked to the prims it declares."""
+    to write, the shot's stage masked to the prims it declares, and why a fallible input is
+    missing."""
     node = shot.nodes[task.node]
     stage = shot.masked_stage(declared_prims(node.type, task.params))
     frames = list(task.frames) if task.frame is None else [task.frame]
-    return Context(task.node, task.frame, frames, task.params, inputs, shot.resolution, outputs, stage)
+    return Context(task.node, task.frame, frames, task.params, inputs, shot.resolution, outputs, stage,
+                   failures={name: [str(f) for f in fs] for name, fs in failures.items()})
 
 
-def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
-    """Find ``task``'s committed entry, or compute and commit it."""
-    if cache.lookup(task.node_type, task.key) is not None:
-        return Outcome(task.key, task.node, task.frame, "cached")
+def run_task(shot: Shot, task: Task, cache: Cache, failures: dict[str, list[NodeFailure]] | None = None) -> Outcome:
+    """Find ``task``'s committed entry, or compute and commit it; ``failures`` are those of
+    its fallible inputs' upstream tasks (:func:`upstream_failures`), run without them."""
+    failures = failures or {}
+    key = degraded_key(task, failures) if failures else task.key
+    if (entry := cache.lookup(task.node_type, key)) is not None:
+        return cached_outcome(task, entry)
     node = shot.nodes[task.node]
     inputs = {}
     for name, wires in task.inputs.items():
         entries = [(cache.lookup(t, k), o) for t, k, o in wires]
+        if name in failures:
+            entries = [(e, o) for e, o in entries if e is not None]
         if any(e is None for e, _ in entries):
             failure = NodeFailure(task.node, task.node_type, task.frame, f"upstream of inputs:{name} is not in the cache")
             return Outcome(task.key, task.node, task.frame, "failed", error=failure)
         inputs[name] = [e.files[o] for e, o in entries]
-    written = {o.name: cache.temp_path(task.node_type, task.key, o.name, o.extension) for o in node.type.outputs}
-    ctx = compute_context(shot, task, inputs, written)
+    written = {o.name: cache.temp_path(task.node_type, key, o.name, o.extension) for o in node.type.outputs}
+    ctx = compute_context(shot, task, inputs, written, failures)
     start = time.perf_counter()
     try:
         with writing_outputs(node.type.name, node.type.version):
             node.type().compute(ctx)
-        cache.commit(task.node_type, task.key, written, task.ingredients)
+        cache.commit(task.node_type, key, written, task.ingredients, messages=[m.to_json() for m in ctx.messages])
     except Exception as exc:  # any failure of a node is reported, never half-committed
         cache.discard(written)
         file = getattr(exc, "file", None) or getattr(exc, "filename", None)
@@ -205,7 +265,8 @@ def run_task(shot: Shot, task: Task, cache: Cache) -> Outcome:
             f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=-3)}"
         failure = NodeFailure(task.node, task.node_type, task.frame, cause, file=str(file) if file else None)
         return Outcome(task.key, task.node, task.frame, "failed", time.perf_counter() - start, ctx.messages, failure)
-    return Outcome(task.key, task.node, task.frame, "computed", time.perf_counter() - start, ctx.messages)
+    return Outcome(task.key, task.node, task.frame, "computed", time.perf_counter() - start, ctx.messages,
+                   entry_key=key if key != task.key else None)
 
 
 def run_serial(shot: Shot, tasks: list[Task], cache: Cache, on_outcome=None,
@@ -216,11 +277,25 @@ def run_serial(shot: Shot, tasks: list[Task], cache: Cache, on_outcome=None,
     sees each outcome as it comes (a progress bar)."""
     outcomes: dict[str, Outcome] = dict(upstream or {})
     for task in tasks:
-        if any(d in outcomes and outcomes[d].status in ("failed", "skipped") for d in task.deps):
-            outcome = Outcome(task.key, task.node, task.frame, "skipped")
-        else:
-            outcome = run_task(shot, task, cache)
+        failures = upstream_failures(task, outcomes)
+        outcome = skipped_outcome(task, failures) or run_task(shot, task, cache, failures)
         outcomes[task.key] = outcome
         if on_outcome is not None:
             on_outcome(outcome)
     return {task.key: outcomes[task.key] for task in tasks}
+
+
+def pull(shot: Shot, frame: int, cache: Cache, nodes: list[str]) -> tuple[dict[str, Entry], list[Outcome]]:
+    """The cache entries of ``nodes`` at ``frame``, had as a render has them (found, or
+    computed and committed, with what they read), for commands that look at a stage's
+    results (``celtex markers``); and the outcomes of the tasks. The first failure is raised."""
+    plan = make_plan(shot, [frame], cache, nodes=upstream_of(shot, nodes))
+    if plan.failures:
+        raise plan.failures[0]
+    outcomes = run_serial(shot, list(plan.tasks.values()), cache)
+    for outcome in outcomes.values():
+        if outcome.error is not None:
+            raise outcome.error
+    keys = plan.keys[frame]
+    entries = {n: cache.lookup(shot.nodes[n].type.name, outcomes[keys[n]].entry_key or keys[n]) for n in nodes}
+    return entries, list(outcomes.values())

@@ -121,6 +121,35 @@ class ToyPeekAround(ToyPeek):
         return Usd.Stage.Open(ctx.stage().GetRootLayer())
 
 
+class ToyWarn(NodeType):
+    name = "toy_warn"
+    version = 1
+    doc = "Passes its input on; warns (at a place, about a subject) when it exceeds a limit, and notes it."
+    inputs = (Input("src", NUMBER, "upstream number"),)
+    params = (Param("limit", "float", 15.0, "warn above this"),)
+    outputs = (Output("data", NUMBER, "the same number"),)
+    frame_varying = True
+
+    def compute(self, ctx):
+        (src,) = _read(ctx.inputs["src"])
+        if src["value"] > ctx.params["limit"]:
+            ctx.warn(f"value {src['value']:g} is above {ctx.params['limit']:g}", where=(12, 34.5), subject="dial")
+        ctx.log(f"saw {src['value']:g}")
+        ctx.output("data").write_text(json.dumps({"value": src["value"]}))
+
+
+class ToyReport(NodeType):
+    name = "toy_report"
+    version = 1
+    doc = "Reports its input, or, where the upstream failed, why (a fallible input, as the contact row's)."
+    inputs = (Input("src", NUMBER, "upstream number", fallible=True),)
+    outputs = (Output("data", NUMBER, "the number, or the upstream failures"),)
+
+    def compute(self, ctx):
+        values = [item["value"] for item in _read(ctx.inputs["src"])]
+        ctx.output("data").write_text(json.dumps({"values": values, "failures": ctx.failures.get("src", [])}))
+
+
 def register(registry):
-    for t in (ToySource, ToyScale, ToySum, ToyTotal):
+    for t in (ToySource, ToyScale, ToySum, ToyTotal, ToyWarn, ToyReport):
         registry.register(t)
