@@ -295,11 +295,11 @@ def preview_image(view: FrameView, *, size: int = 13) -> np.ndarray:
 
 def _frame_view(args) -> FrameView:
     from celtex.graph.cache import Cache
-    from celtex.graph.cli import shot_frames
+    from celtex.graph.frames import select_frames
     from celtex.graph.shot import load_shot
 
     shot = load_shot(args.shot, cache_dir=args.cache)
-    frame = shot_frames(shot, str(args.frame) if args.frame is not None else None)[0]
+    frame = select_frames(str(args.frame) if args.frame is not None else None, shot.frames[0], shot.frames[-1])[0]
     return frame_view(shot, Cache(shot.cache_dir), frame, warp=args.warp)
 
 
