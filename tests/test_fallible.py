@@ -20,7 +20,7 @@ def CeltexShot "Shot"
     uniform int2 resolution = (64, 48)
     def CeltexOutput "Result"
     {{
-        uniform asset path = @render/report.####.json@
+        uniform string path = "render/report.####.json"
         rel source = </Graph/Report.outputs:data>
     }}
 }}
@@ -30,12 +30,14 @@ def Scope "Graph"
     def "Source"
     {{
         uniform token node:type = "toy_source"
+        uniform int node:typeVersion = 1
         float inputs:value = 3
         token outputs:data
     }}
     def "Sum"
     {{
         uniform token node:type = "toy_sum"
+        uniform int node:typeVersion = 1
         token inputs:items.connect = [</Graph/Source.outputs:data>]
         int inputs:fail_frame = {fail_frame}
         token outputs:data
@@ -43,6 +45,7 @@ def Scope "Graph"
     def "Report"
     {{
         uniform token node:type = "toy_report"
+        uniform int node:typeVersion = 1
         token inputs:src.connect = </Graph/Sum.outputs:data>
         token outputs:data
     }}

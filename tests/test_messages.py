@@ -25,7 +25,7 @@ def CeltexShot "Shot"
     uniform int2 resolution = (64, 48)
     def CeltexOutput "Result"
     {
-        uniform asset path = @render/warned.####.json@
+        uniform string path = "render/warned.####.json"
         rel source = </Graph/Warn.outputs:data>
     }
 }
@@ -35,12 +35,14 @@ def Scope "Graph"
     def "Source"
     {
         uniform token node:type = "toy_source"
+        uniform int node:typeVersion = 1
         float inputs:value.timeSamples = { 1: 10, 2: 20, 3: 30 }
         token outputs:data
     }
     def "Warn"
     {
         uniform token node:type = "toy_warn"
+        uniform int node:typeVersion = 1
         token inputs:src.connect = </Graph/Source.outputs:data>
         float inputs:limit = 15
         token outputs:data
