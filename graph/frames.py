@@ -34,6 +34,18 @@ def is_frame_numbered(path: str) -> bool:
     return bool(_HASHES.search(path) or _PRINTF.search(path))
 
 
+def split_frame_pattern(path: str) -> list[str | None]:
+    """``path`` as its literal pieces, with ``None`` where :func:`frame_path` puts a frame
+    number (``a.####.exr`` -> ``["a.", None, ".exr"]``), to reason about every file a
+    pattern can name without picking frames."""
+    pieces: list[str | None] = []
+    at = 0
+    for m in sorted([*_HASHES.finditer(path), *_PRINTF.finditer(path)], key=lambda m: m.start()):
+        pieces += [path[at:m.start()], None]
+        at = m.end()
+    return [p for p in [*pieces, path[at:]] if p != ""]
+
+
 def frame_path(path: str, frame: float) -> str:
     """Replace ``####`` (padding = number of #) or ``%04d`` with the frame number."""
     n = int(round(frame))

@@ -54,13 +54,18 @@ class Node:
 
 @dataclass(frozen=True)
 class ShotOutput:
-    """A terminal output: ``node.outputs:output`` is also written to ``path`` (with ####)."""
+    """A terminal output: ``node.outputs:output`` is also written to ``path`` (with ####).
+
+    ``path`` and ``sheet`` are as authored, relative to the output root (``--out``, default
+    the shot's folder); :func:`celtex.graph.containment.check_outputs` keeps them inside it.
+    """
 
     name: str
     node: str
     output: str
     path: str
     sheet: str | None = None  # an image stacking every frame's output (a contact sheet)
+    prim: str = ""  # the CeltexOutput prim, for messages
 
 
 @dataclass
@@ -101,11 +106,10 @@ class Shot:
                 and (a := node.prim.GetAttribute(f"inputs:{p.name}")) and a.GetNumTimeSamples() > 1]
 
     def output_path(self, out: ShotOutput, frame: float | None, out_dir: Path | None = None) -> Path:
-        """Where a terminal output goes for ``frame`` (its sheet when ``frame`` is None)."""
-        path = frame_path(out.path, frame) if frame is not None else out.sheet
-        if out_dir is not None:
-            path = os.path.join(out_dir, os.path.relpath(path, self.path.parent))
-        return Path(path)
+        """Where a terminal output goes for ``frame`` (its sheet when ``frame`` is None): under
+        ``out_dir``, or the shot's folder."""
+        root = os.path.abspath(out_dir) if out_dir is not None else self.path.parent
+        return Path(os.path.normpath(os.path.join(root, frame_path(out.path, frame) if frame is not None else out.sheet)))
 
 
 def to_python(value: Any) -> Any:
@@ -195,11 +199,8 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
             problems.append(f"{where}.path is empty")
             continue
         sheet_attr = child.GetAttribute("sheet")
-        sheet = sheet_attr.Get() if sheet_attr and sheet_attr.HasAuthoredValue() else None
-        outputs.append(ShotOutput(
-            child.GetName(), node_path, output,
-            os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), asset.path),
-            os.path.join(authoring_layer_dir(sheet_attr, Usd.TimeCode.Default()), sheet.path) if sheet and sheet.path else None))
+        sheet = to_python(sheet_attr.Get()) if sheet_attr and sheet_attr.HasAuthoredValue() else None
+        outputs.append(ShotOutput(child.GetName(), node_path, output, to_python(asset), sheet or None, where))
     if problems:
         raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
     order = _topological_order(resolved)
