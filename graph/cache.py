@@ -2,12 +2,13 @@
 
 An entry is ``<cache>/<NodeType>/<key>.<output><ext>`` for each output, beside
 ``<key>.manifest.json`` — written last, it is the commit mark. Files are written to a
-temporary name in the same folder, fsynced, then hard-linked into place; ``os.link`` never
-replaces an existing file, so an entry, once there, is never overwritten, a reader never
-sees half a file, a killed run leaves only temporary debris (``celtex cache gc`` clears it),
+temporary name in the same folder, fsynced, made read-only (0444), then hard-linked into
+place; ``os.link`` never replaces an existing file, so an entry, once there, is never
+overwritten, a reader never sees half a file, a killed run leaves only temporary debris,
 and any number of processes — farm workers on NFS too — may share one cache. An entry whose
 files do not match its manifest (truncated, damaged) is moved aside and recomputed, never
-returned.
+returned. Temporaries carry their writer's id and ``celtex cache gc`` removes those whose
+writer's lock is free (see :mod:`celtex.graph.writers`).
 """
 
 from __future__ import annotations
@@ -22,10 +23,12 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+from .writers import LOCKS, commit_lock, dead_writers, is_alive, temporaries_beside, writer_lock, writer_of
+
 MANIFEST = ".manifest.json"
 TMP_PREFIX = ".tmp-"
 QUARANTINE = ".quarantine"
-FILE_MODE = 0o664
+FILE_MODE = 0o444  # committed files are read-only: an entry is never edited in place
 
 
 def sha256_file(path: Path) -> str:
@@ -49,9 +52,10 @@ class Entry:
 class Cache:
     """A cache folder shared by every process that renders into it."""
 
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, *, create: bool = True) -> None:
         self.root = Path(root)
-        self.root.mkdir(parents=True, exist_ok=True)
+        if create:
+            self.root.mkdir(parents=True, exist_ok=True)
         self._verified: dict[tuple[str, str], Entry] = {}
         self._digests: FileDigests | None = None
 
@@ -60,6 +64,11 @@ class Cache:
         if self._digests is None:
             self._digests = FileDigests(self.root / "digests.sqlite")
         return self._digests
+
+    @property
+    def writer(self):
+        """This process's :class:`~celtex.graph.writers.WriterLock` in this cache."""
+        return writer_lock(self.root / LOCKS)
 
     def folder(self, node_type: str) -> Path:
         return self.root / node_type
@@ -102,7 +111,7 @@ class Cache:
         """A fresh temporary file name in the entry's folder for a compute to write."""
         folder = self.folder(node_type)
         folder.mkdir(parents=True, exist_ok=True)
-        return folder / f"{TMP_PREFIX}{key}.{uuid.uuid4().hex[:8]}.{output}{extension}"
+        return folder / f"{TMP_PREFIX}{self.writer.id}.{key}.{uuid.uuid4().hex[:8]}.{output}{extension}"
 
     def commit(self, node_type: str, key: str, written: dict[str, Path], ingredients: dict) -> Entry:
         """Link the written temporary files into place, then write the manifest last.
@@ -111,25 +120,27 @@ class Cache:
         content) and the manifest describes what is actually on disk.
         """
         folder = self.folder(node_type)
-        outputs = {}
         for name, tmp in written.items():
             if not tmp.exists():
                 raise FileNotFoundError(f"the node did not write its output {name!r} ({tmp.name})")
-            final = folder / f"{key}.{name}{''.join(tmp.suffixes[-1:])}"
+        tmp = folder / f"{TMP_PREFIX}{self.writer.id}.{key}.{uuid.uuid4().hex[:8]}{MANIFEST}"
+        with commit_lock(self.root / LOCKS):  # gc sweeps unmanifested files only between commits
+            outputs = {}
+            for name, part in written.items():
+                final = folder / f"{key}.{name}{''.join(part.suffixes[-1:])}"
+                _fsync(part)
+                os.chmod(part, FILE_MODE)
+                _link_once(part, final)
+                part.unlink()
+                outputs[name] = {"file": final.name, "size": final.stat().st_size, "sha256": sha256_file(final)}
+            manifest = {"node_type": node_type, "key": key, "outputs": outputs, "ingredients": ingredients,
+                        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                        "host": socket.gethostname(), "pid": os.getpid()}
+            tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True))
             _fsync(tmp)
             os.chmod(tmp, FILE_MODE)
-            _link_once(tmp, final)
+            _link_once(tmp, self.manifest_path(node_type, key))
             tmp.unlink()
-            outputs[name] = {"file": final.name, "size": final.stat().st_size, "sha256": sha256_file(final)}
-        manifest = {"node_type": node_type, "key": key, "outputs": outputs, "ingredients": ingredients,
-                    "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                    "host": socket.gethostname(), "pid": os.getpid()}
-        tmp = folder / f"{TMP_PREFIX}{key}.{uuid.uuid4().hex[:8]}{MANIFEST}"
-        tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True))
-        _fsync(tmp)
-        os.chmod(tmp, FILE_MODE)
-        _link_once(tmp, self.manifest_path(node_type, key))
-        tmp.unlink()
         _fsync_dir(folder)
         self._verified.pop((node_type, key), None)
         entry = self.lookup(node_type, key)
@@ -154,9 +165,12 @@ class Cache:
 
     # -- inspection and cleaning -------------------------------------------------------------
 
+    def _node_folders(self) -> list[Path]:
+        return sorted(p for p in self.root.iterdir() if p.is_dir() and not p.name.startswith("."))
+
     def entries(self):
         """Yield (node_type, key, manifest path) for every committed manifest."""
-        for folder in sorted(p for p in self.root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        for folder in self._node_folders():
             for mpath in sorted(folder.glob(f"*{MANIFEST}")):
                 if not mpath.name.startswith(TMP_PREFIX):
                     yield folder.name, mpath.name[: -len(MANIFEST)], mpath
@@ -164,36 +178,47 @@ class Cache:
     def info(self) -> dict[str, dict[str, int]]:
         """Entries and bytes per node type."""
         stats: dict[str, dict[str, int]] = {}
-        for folder in sorted(p for p in self.root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        for folder in self._node_folders():
             files = [p for p in folder.iterdir() if not p.name.startswith(TMP_PREFIX)]
             stats[folder.name] = {"entries": sum(p.name.endswith(MANIFEST) for p in files),
                                   "bytes": sum(p.stat().st_size for p in files)}
         return stats
 
-    def gc(self, *, older_than_days: float | None = None, debris_age_s: float = 3600.0) -> dict[str, int]:
-        """Delete debris: temporary files and orphan outputs older than ``debris_age_s``, the
-        quarantine, and, with ``older_than_days``, entries not used for that long."""
-        now = time.time()
+    def gc(self, *, older_than_days: float | None = None) -> dict[str, int]:
+        """Delete the debris no running celtex holds, whatever its age: temporaries whose
+        writer's lock is free (in the cache, and beside the outputs that writer was copying),
+        entry files without a manifest (a commit cut short), the quarantine; and, with
+        ``older_than_days``, entries not used for that long."""
         removed = {"temporary": 0, "orphans": 0, "quarantined": 0, "entries": 0}
-        for folder in (p for p in self.root.iterdir() if p.is_dir() and not p.name.startswith(".")):
-            committed = {p.name[: -len(MANIFEST)] for p in folder.glob(f"*{MANIFEST}") if not p.name.startswith(TMP_PREFIX)}
-            for path in folder.iterdir():
-                age = now - path.stat().st_mtime
-                if path.name.startswith(TMP_PREFIX):
-                    if age > debris_age_s:
-                        path.unlink(missing_ok=True)
-                        removed["temporary"] += 1
-                elif path.name.split(".")[0] not in committed and age > debris_age_s:
+        locks = self.root / LOCKS
+        alive: dict[str, bool] = {}
+        for folder in self._node_folders():
+            for path in folder.glob(f"{TMP_PREFIX}*"):
+                writer = writer_of(path.name, TMP_PREFIX)
+                if not alive.setdefault(writer, is_alive(locks, writer)):
                     path.unlink(missing_ok=True)
-                    removed["orphans"] += 1
-            if older_than_days is not None:
-                for key in committed:
-                    mpath = folder / f"{key}{MANIFEST}"
-                    if now - mpath.stat().st_atime > older_than_days * 86400:
-                        mpath.unlink(missing_ok=True)  # uncommit first, then the files
-                        for path in folder.glob(f"{key}.*"):
-                            path.unlink(missing_ok=True)
-                        removed["entries"] += 1
+                    removed["temporary"] += 1
+        for writer, folders in dead_writers(locks):
+            for folder in folders:
+                for path in temporaries_beside(Path(folder), writer):
+                    path.unlink(missing_ok=True)
+                    removed["temporary"] += 1
+        now = time.time()
+        with commit_lock(locks, exclusive=True):  # no commit is half-way: unmanifested files are debris
+            for folder in self._node_folders():
+                committed = {p.name[: -len(MANIFEST)] for p in folder.glob(f"*{MANIFEST}") if not p.name.startswith(TMP_PREFIX)}
+                for path in folder.iterdir():
+                    if not path.name.startswith(TMP_PREFIX) and path.name.split(".")[0] not in committed:
+                        path.unlink(missing_ok=True)
+                        removed["orphans"] += 1
+                if older_than_days is not None:
+                    for key in committed:
+                        mpath = folder / f"{key}{MANIFEST}"
+                        if now - mpath.stat().st_atime > older_than_days * 86400:
+                            mpath.unlink(missing_ok=True)  # uncommit first, then the files
+                            for path in folder.glob(f"{key}.*"):
+                                path.unlink(missing_ok=True)
+                            removed["entries"] += 1
         quarantine = self.root / QUARANTINE
         if quarantine.exists():
             for path in sorted(quarantine.rglob("*"), reverse=True):
@@ -257,6 +282,13 @@ class FileDigests:
         except sqlite3.Error:
             return None  # a locked or unwritable database only costs a re-read
 
+    def remember(self, path: Path, digest: str) -> None:
+        """Record the digest of a file this process just wrote, so it is not read back."""
+        con = self._connect()
+        self._store(con, path, path.stat(), digest)
+        if con is not None:
+            con.close()
+
     def digest(self, path: Path) -> str:
         st = path.stat()
         memo_key = (str(path), st.st_size, st.st_mtime_ns)
@@ -273,14 +305,18 @@ class FileDigests:
                 pass
         if digest is None:
             digest = sha256_file(path)
-            if con is not None:
-                try:
-                    with con:
-                        con.execute("INSERT OR REPLACE INTO digests VALUES (?, ?, ?, ?)",
-                                    (str(path), st.st_size, st.st_mtime_ns, digest))
-                except sqlite3.Error:
-                    pass
+            self._store(con, path, st, digest)
         if con is not None:
             con.close()
         self._memo[memo_key] = digest
         return digest
+
+    def _store(self, con: sqlite3.Connection | None, path: Path, st: os.stat_result, digest: str) -> None:
+        self._memo[str(path), st.st_size, st.st_mtime_ns] = digest
+        if con is not None:
+            try:
+                with con:
+                    con.execute("INSERT OR REPLACE INTO digests VALUES (?, ?, ?, ?)",
+                                (str(path), st.st_size, st.st_mtime_ns, digest))
+            except sqlite3.Error:
+                pass

@@ -22,7 +22,10 @@ EXIT_OK, EXIT_NODE_FAILED, EXIT_USAGE = 0, 1, 2
 
 
 def _shot_and_cache(args):
+    from .containment import check_outputs
+
     shot = load_shot(args.shot, cache_dir=args.cache)
+    check_outputs(shot, args.out)  # before the cache folder is made: an invalid shot leaves no trace
     return shot, Cache(shot.cache_dir)
 
 
@@ -123,8 +126,25 @@ def cmd_schema(args) -> int:
     return EXIT_OK
 
 
+def _chosen_cache(args) -> tuple[Path, str]:
+    """The cache ``celtex cache`` looks at, and which setting chose it: ``--cache``, then
+    ``$CELTEX_CACHE``, then the shot's (as ``render`` finds it), then ./.celtex/cache."""
+    if args.cache:
+        return Path(args.cache).resolve(), "--cache"
+    if os.environ.get("CELTEX_CACHE"):
+        return Path(os.environ["CELTEX_CACHE"]).resolve(), "$CELTEX_CACHE"
+    if args.shot:
+        return load_shot(args.shot).cache_dir.resolve(), f"the cache of {args.shot}"
+    return Path(".celtex/cache").resolve(), "the default: .celtex/cache in the current folder"
+
+
 def cmd_cache(args) -> int:
-    cache = Cache(Path(args.cache or os.environ.get("CELTEX_CACHE") or ".celtex/cache"))
+    root, source = _chosen_cache(args)
+    if not root.is_dir():
+        print(f"celtex: no cache at {root} ({source}); name one with a shot, --cache DIR or $CELTEX_CACHE",
+              file=sys.stderr)
+        return EXIT_USAGE
+    cache = Cache(root, create=False)
     if args.action == "info":
         stats = cache.info()
         print(f"cache {cache.root}")
@@ -188,9 +208,11 @@ def cmd_jobspec(args) -> int:
 
 
 def cmd_contact_sheet(args) -> int:
+    from .containment import check_outputs
     from .execute import write_sheets
 
     shot = load_shot(args.shot, cache_dir=args.cache)
+    check_outputs(shot, args.out)
     for sheet in write_sheets(shot, args.out):
         print(f"contact sheet: {sheet}")
     return EXIT_OK
@@ -257,9 +279,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=str(SCHEMA_DIR), help="folder to write (default: the installed schemas/)")
     p.add_argument("--check", action="store_true", help="only check the files are up to date")
     p.set_defaults(func=cmd_schema)
-    p = sub.add_parser("cache", help="inspect or clean a cache")
+    p = sub.add_parser("cache", help="inspect or clean a cache",
+                       description="info: entries and size per node type. gc: remove the debris no running "
+                                   "celtex holds (temporaries of killed renders, in the cache and beside "
+                                   "outputs; entry files without a manifest; the quarantine).")
     p.add_argument("action", choices=["info", "gc"])
-    p.add_argument("--cache", help="cache folder (default: $CELTEX_CACHE or ./.celtex/cache)")
+    p.add_argument("shot", nargs="?", help="a shot layer: look at the cache its renders use")
+    p.add_argument("--cache", help="cache folder (default: $CELTEX_CACHE, else the shot's, else ./.celtex/cache)")
     p.add_argument("--older-than", type=float, metavar="DAYS", help="gc: also remove entries not used for DAYS")
     p.set_defaults(func=cmd_cache)
     return parser

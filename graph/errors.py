@@ -30,5 +30,12 @@ class NodeFailure(Exception):
         return (_rebuild, (self.node, self.node_type, self.frame, self.cause, self.file))
 
 
+class OutputFailure(Exception):
+    """A terminal output could not be written where the shot says (exit code 1)."""
+
+    def __init__(self, output: str, frame: float, path: str, cause: str) -> None:
+        super().__init__(f"cannot write the output {output} of frame {frame:g} to {path}: {cause}")
+
+
 def _rebuild(node, node_type, frame, cause, file):
     return NodeFailure(node, node_type, frame, cause, file=file)

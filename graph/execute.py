@@ -2,16 +2,16 @@
 distributed, see farm.py).
 
 Tasks run as soon as their upstream tasks are done; a failed task fails only the tasks that
-need it, so the other frames finish. After the run, terminal outputs are written where the
-shot's ``CeltexOutput`` prims say, and the history that ``--explain`` compares against is
-updated.
+need it, so the other frames finish. After the run, terminal outputs are copied where the
+shot's ``CeltexOutput`` prims say (see deliver.py), and the history that ``--explain``
+compares against is updated. Pool workers die with the process that started them
+(lifeline.py), so a killed render leaves no worker behind.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-import shutil
 import sys
 import time
 import uuid
@@ -21,8 +21,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import Cache
+from .containment import check_outputs
+from .deliver import deliver
+from .errors import OutputFailure
 from .evaluate import Outcome, Plan, Task, make_plan, run_task
 from .history import History, explain_change
+from .lifeline import die_with_parent
 from .shot import Shot, load_shot
 
 
@@ -31,12 +35,13 @@ class RunReport:
     outcomes: dict[str, Outcome]
     plan: Plan
     written: list[Path] = field(default_factory=list)
+    unwritten: list[OutputFailure] = field(default_factory=list)
     sheets: list[Path] = field(default_factory=list)
     seconds: float = 0.0
 
     @property
     def failures(self):
-        return self.plan.failures + [o.error for o in self.outcomes.values() if o.error is not None]
+        return self.plan.failures + [o.error for o in self.outcomes.values() if o.error is not None] + self.unwritten
 
     def counts(self) -> dict[str, Counter]:
         per_node: dict[str, Counter] = defaultdict(Counter)
@@ -91,7 +96,8 @@ def run_serial(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress,
 _WORKER: dict = {}
 
 
-def _init_worker(shot_path: str, cache_dir: str) -> None:
+def _init_worker(shot_path: str, cache_dir: str, parent: int) -> None:
+    die_with_parent(parent)
     _WORKER["shot"] = load_shot(shot_path, cache_dir=cache_dir)
     _WORKER["cache"] = Cache(Path(cache_dir))
 
@@ -109,7 +115,7 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
     pending = {t.key: t for t in tasks}
     context = multiprocessing.get_context("spawn")  # no fork: USD and GL state stay per process
     with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                             initargs=(str(shot.path), str(cache.root))) as pool:
+                             initargs=(str(shot.path), str(cache.root), os.getpid())) as pool:
         running, running_keys = {}, set()
         while pending or running:
             for key, task in list(pending.items()):
@@ -137,9 +143,11 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
 
 
 def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome], cache: Cache,
-                           out_dir: Path | None) -> list[Path]:
-    """Link (or copy) each frame's terminal cache entries to the shot's output paths."""
-    written = []
+                           out_dir: Path | None) -> tuple[list[Path], list[OutputFailure]]:
+    """Copy each frame's terminal cache entries to the shot's output paths (an output that
+    holds the entry's bytes already is left alone); returns the outputs in place, and one
+    failure per output that could not be written (the others still are)."""
+    written, failed = [], []
     for frame, keys in sorted(plan.keys.items()):
         for out in shot.outputs:
             key = keys[out.node]
@@ -147,15 +155,14 @@ def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome],
                 continue
             entry = cache.lookup(shot.nodes[out.node].type.name, key)
             dest = shot.output_path(out, frame, out_dir)
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:8]}")
             try:
-                os.link(entry.files[out.output], tmp)
-            except OSError:
-                shutil.copyfile(entry.files[out.output], tmp)
-            os.replace(tmp, dest)
+                deliver(entry.files[out.output], entry.manifest["outputs"][out.output]["sha256"], dest,
+                        cache.writer, cache.digests)
+            except OSError as exc:
+                failed.append(OutputFailure(out.prim, frame, str(dest), exc.strerror or str(exc)))
+                continue
             written.append(dest)
-    return written
+    return written, failed
 
 
 def write_sheets(shot: Shot, out_dir: Path | None) -> list[Path]:
@@ -180,9 +187,12 @@ def write_sheets(shot: Shot, out_dir: Path | None) -> list[Path]:
         tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:8]}{dest.suffix}")
         buf = oiio.ImageBuf(oiio.ImageSpec(sheet.shape[1], sheet.shape[0], sheet.shape[2], oiio.UINT8))
         buf.set_pixels(oiio.ROI(), sheet)
-        if not buf.write(str(tmp)):
-            raise OSError(f"cannot write the sheet {dest}: {buf.geterror()}")
-        os.replace(tmp, dest)
+        try:
+            if not buf.write(str(tmp)):
+                raise OSError(f"cannot write the sheet {dest}: {buf.geterror()}")
+            os.replace(tmp, dest)
+        finally:
+            tmp.unlink(missing_ok=True)  # no temporary survives a failed write
         written.append(dest)
     return written
 
@@ -197,6 +207,7 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
     frames per Dask task, a task lost with its worker run again up to ``retries`` times
     (see :mod:`celtex.graph.farm`).
     """
+    check_outputs(shot, out_dir)
     plan = make_plan(shot, frames, cache)
     history = History(cache.root / "history.sqlite")
     previous = {}
@@ -215,7 +226,7 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
     else:
         outcomes = run_pool(shot, tasks, cache, bar, workers)
     report = RunReport(outcomes, plan)
-    report.written = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
+    report.written, report.unwritten = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
     report.sheets = write_sheets(shot, out_dir) if sheets else []
     if explain is not None:
         for frame, keys in sorted(plan.keys.items()):

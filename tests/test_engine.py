@@ -111,6 +111,7 @@ def test_damaged_entry_is_recomputed_never_returned(shot, capsys):
     explain(shot, capsys)
     cache_root = shot.parent / ".celtex" / "cache"
     victim = next((cache_root / "toy_sum").glob("*.data.json"))
+    victim.chmod(0o644)  # entries are read-only; damage (a disk, a careless root) ignores that
     victim.write_text(victim.read_text()[:100])  # truncated in place
     statuses = explain(shot, capsys)
     assert len([k for k, s in statuses.items() if s == "computed"]) == 1

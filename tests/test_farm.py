@@ -42,8 +42,8 @@ def cluster():
 def files(shot: Path) -> dict[str, bytes]:
     """Every cache entry's files (not the manifests, which say who wrote them) and every output."""
     folder = shot.parent
-    paths = [p for p in (folder / ".celtex/cache").rglob("*") if p.is_file() and p.parent.name != "cache"
-             and not p.name.endswith(MANIFEST) and not p.name.startswith(TMP_PREFIX)]
+    paths = [p for p in (folder / ".celtex/cache").glob("[!.]*/*")  # node folders, not .locks
+             if p.is_file() and not p.name.endswith(MANIFEST) and not p.name.startswith(TMP_PREFIX)]
     paths += [p for p in (folder / "render").rglob("*") if p.is_file()]
     return {str(p.relative_to(folder)): p.read_bytes() for p in paths}
 
