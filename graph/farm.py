@@ -11,8 +11,8 @@ runs :func:`celtex.graph.execute.run_serial` — the same per-frame evaluation a
 go through the shared write-once cache, so a unit run twice, by a retry or by two clients at
 once, is harmless.
 
-The scheduler is a local cluster (one single-threaded worker process per core, on loopback)
-or an existing one at ``tcp://HOST:PORT`` whose workers see the shot and the cache on shared
+The scheduler is a local cluster (one single-threaded worker process per core, on loopback,
+each dying with the celtex process that started it: :func:`dask_setup`) or an existing one at ``tcp://HOST:PORT`` whose workers see the shot and the cache on shared
 storage. A unit whose worker died is submitted again, with its downstream units, up to
 ``retries`` times; Dask's own ``retries=`` covers a unit that raised (a worker that could not
 load the shot, say). A node failing at a frame is an Outcome, not an exception: it fails that
@@ -34,6 +34,7 @@ from pathlib import Path
 from .cache import Cache
 from .errors import MissingExtra, NodeFailure
 from .evaluate import Outcome, Plan, Task
+from .lifeline import die_with_parent
 from .shot import Shot, load_shot
 
 #: ``--scheduler`` value that starts a local cluster for the run.
@@ -89,6 +90,12 @@ def make_units(plan: Plan, batch: int | None) -> list[Unit]:
     for name in units:
         visit(name)
     return [units[n] for n in order]
+
+
+def dask_setup(worker) -> None:
+    """Dask's preload hook, run in each worker process of the local cluster as it starts:
+    the worker exits when the celtex process (its parent; the cluster's nannies run in it) dies."""
+    die_with_parent(os.getppid())
 
 
 _LOCK = threading.Lock()  # one unit at a time per worker process: USD and GL state are per process
@@ -166,7 +173,7 @@ def run_dask(shot: Shot, plan: Plan, cache: Cache, progress, *, scheduler: str =
             stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": 0}))
             cluster = stack.enter_context(LocalCluster(
                 n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                host="127.0.0.1", dashboard_address=":0"))
+                host="127.0.0.1", dashboard_address=":0", preload=[__name__]))
             client = stack.enter_context(Client(cluster))
         else:
             client = stack.enter_context(Client(scheduler))  # OSError when unreachable in distributed.comm.timeouts.connect
