@@ -55,8 +55,9 @@ def cmd_render(args) -> int:
     for node, counts in report.counts().items():
         bits = ", ".join(f"{counts[s]} {s}" for s in ("computed", "cached", "failed", "skipped") if counts[s])
         print(f"  {node:<32} {bits}")
-    if report.written:
-        print(f"  wrote {len(report.written)} output files, e.g. {report.written[-1]}")
+    if report.written or report.kept:
+        print(f"  outputs: {len(report.written)} written, {len(report.kept)} already up to date, "
+              f"e.g. {(report.written or report.kept)[-1]}")
     for sheet in report.sheets:
         print(f"  contact sheet: {sheet}")
     for failure in report.failures:

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterator
-from pathlib import Path
 
 from .frames import split_frame_pattern
 from .shot import Shot, ShotError, authoring_layer_dir, to_python
@@ -36,16 +35,11 @@ _FRAME = None
 _BELOW = ...
 
 
-def output_root(shot: Shot, out_dir: str | os.PathLike | None) -> Path:
-    """The folder every output path is relative to: ``out_dir``, or the shot's folder."""
-    return Path(os.path.abspath(out_dir)) if out_dir is not None else shot.path.parent
-
-
 def check_outputs(shot: Shot, out_dir: str | os.PathLike | None = None) -> None:
     """Raise :class:`ShotError` naming every output (prim, attribute, path) that would
     leave the output root or land on an input, the cache or another output, and a cache
     folder that holds an input."""
-    root = output_root(shot, out_dir)
+    root = shot.output_root(out_dir)
     cache = os.path.realpath(shot.cache_dir)
     inputs = list(shot_inputs(shot))
     problems: list[str] = []

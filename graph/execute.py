@@ -34,7 +34,8 @@ from .shot import Shot, load_shot
 class RunReport:
     outcomes: dict[str, Outcome]
     plan: Plan
-    written: list[Path] = field(default_factory=list)
+    written: list[Path] = field(default_factory=list)  # outputs copied out of the cache
+    kept: list[Path] = field(default_factory=list)  # outputs that held the entry's bytes already
     unwritten: list[OutputFailure] = field(default_factory=list)
     sheets: list[Path] = field(default_factory=list)
     seconds: float = 0.0
@@ -143,11 +144,11 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
 
 
 def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome], cache: Cache,
-                           out_dir: Path | None) -> tuple[list[Path], list[OutputFailure]]:
-    """Copy each frame's terminal cache entries to the shot's output paths (an output that
-    holds the entry's bytes already is left alone); returns the outputs in place, and one
-    failure per output that could not be written (the others still are)."""
-    written, failed = [], []
+                           out_dir: Path | None) -> tuple[list[Path], list[Path], list[OutputFailure]]:
+    """Copy each frame's terminal cache entries to the shot's output paths; returns the
+    outputs written, those left alone (they held the entry's bytes already), and one failure
+    per output that could not be written (the others still are)."""
+    written, kept, failed = [], [], []
     for frame, keys in sorted(plan.keys.items()):
         for out in shot.outputs:
             key = keys[out.node]
@@ -156,13 +157,13 @@ def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome],
             entry = cache.lookup(shot.nodes[out.node].type.name, key)
             dest = shot.output_path(out, frame, out_dir)
             try:
-                deliver(entry.files[out.output], entry.manifest["outputs"][out.output]["sha256"], dest,
-                        cache.writer, cache.digests)
+                fresh = deliver(entry.files[out.output], entry.manifest["outputs"][out.output]["sha256"], dest,
+                                cache.writer, cache.digests)
             except OSError as exc:
                 failed.append(OutputFailure(out.prim, frame, str(dest), exc.strerror or str(exc)))
                 continue
-            written.append(dest)
-    return written, failed
+            (written if fresh else kept).append(dest)
+    return written, kept, failed
 
 
 def write_sheets(shot: Shot, out_dir: Path | None) -> list[Path]:
@@ -226,7 +227,7 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
     else:
         outcomes = run_pool(shot, tasks, cache, bar, workers)
     report = RunReport(outcomes, plan)
-    report.written, report.unwritten = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
+    report.written, report.kept, report.unwritten = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
     report.sheets = write_sheets(shot, out_dir) if sheets else []
     if explain is not None:
         for frame, keys in sorted(plan.keys.items()):

@@ -27,13 +27,13 @@ SHOT_PRIMS = [
      "stage's startTimeCode and endTimeCode; CeltexOutput children say where terminal "
      "outputs are written.",
      ['uniform int2 resolution = (512, 512) (\n        doc = "Image size (width, height) in pixels of every 2-D curve and image in the shot."\n    )',
-      'uniform asset cacheDir (\n        doc = "Cache folder; relative to this layer. Default: .celtex/cache beside the shot layer."\n    )']),
+      'uniform asset cacheDir (\n        doc = "Cache folder; relative to this layer. Default: .celtex/cache beside the shot layer. It may hold no input of the shot (celtex cache gc owns everything below it)."\n    )']),
     ("CeltexOutput",
      "A terminal output: the node output named by `source` is also written to `path` "
      "(#### or %04d replaced by the frame number).",
-     ['uniform asset path (\n        doc = "Frame-numbered output file, relative to the layer that authors it."\n    )',
+     ['uniform asset path (\n        doc = "Frame-numbered output file, relative to the output root (render --out, default the shot\'s folder); it must stay inside it and never name an input of the shot."\n    )',
       'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )',
-      'uniform asset sheet (\n        doc = "Optional: an image stacking every frame\'s output top to bottom (a contact sheet), written after each render."\n    )']),
+      'uniform asset sheet (\n        doc = "Optional: an image stacking every frame\'s output top to bottom (a contact sheet), written after each render; relative to the output root, as path is."\n    )']),
 ]
 
 

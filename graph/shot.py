@@ -105,11 +105,14 @@ class Shot:
         return [p.name for p in node.type.params if p.type != "prim"
                 and (a := node.prim.GetAttribute(f"inputs:{p.name}")) and a.GetNumTimeSamples() > 1]
 
+    def output_root(self, out_dir: str | os.PathLike | None = None) -> Path:
+        """The folder every output path is relative to: ``out_dir`` (``--out``), or the shot's."""
+        return Path(os.path.abspath(out_dir)) if out_dir is not None else self.path.parent
+
     def output_path(self, out: ShotOutput, frame: float | None, out_dir: Path | None = None) -> Path:
-        """Where a terminal output goes for ``frame`` (its sheet when ``frame`` is None): under
-        ``out_dir``, or the shot's folder."""
-        root = os.path.abspath(out_dir) if out_dir is not None else self.path.parent
-        return Path(os.path.normpath(os.path.join(root, frame_path(out.path, frame) if frame is not None else out.sheet)))
+        """Where a terminal output goes for ``frame`` (its sheet when ``frame`` is None)."""
+        path = frame_path(out.path, frame) if frame is not None else out.sheet
+        return Path(os.path.normpath(self.output_root(out_dir) / path))
 
 
 def to_python(value: Any) -> Any:

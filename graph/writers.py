@@ -5,22 +5,22 @@ Every process that writes temporary files — cache entries being computed, deli
 being copied beside the outputs — holds an exclusive ``flock`` on its own lock file
 ``<cache>/.locks/<id>.lock`` for as long as it lives, and names each temporary after ``<id>``.
 The lock file also lists the output folders the process put temporaries in. The kernel
-drops the lock when the process dies, however it dies, so a lock that can be taken belongs
-to a dead writer: its temporaries (in the cache and in those folders) are debris. A
-temporary whose ``<id>`` has no lock file at all is debris too (a writer creates its lock,
-fully, before its first temporary).
+drops the lock when the process dies, however it dies (a clean exit also removes the file),
+so a lock that can be taken belongs to a dead writer: its temporaries, in the cache and in
+those folders, are debris. A temporary whose ``<id>`` has no lock file at all is debris too
+(a writer's lock file is complete before its first temporary exists).
 
 Committing an entry (linking its files and its manifest into place) holds a shared lock on
 ``<cache>/.locks/commits``; gc takes it exclusively to remove entry files without a
 manifest, so it never mistakes a commit in progress for one a crash left half-done.
 
-``flock`` is POSIX (on NFS, Linux maps it to byte-range locks, which the server keeps).
-Where ``fcntl`` does not exist, no lock can be proved free and gc removes nothing it would
-need one for.
+``flock`` is POSIX (Linux, macOS); on NFS, Linux maps it to byte-range locks, which the
+server keeps across clients.
 """
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import socket
@@ -30,10 +30,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-try:
-    import fcntl
-except ImportError:  # not POSIX
-    fcntl = None
+import fcntl
 
 LOCKS = ".locks"
 COMMITS = "commits"
@@ -63,16 +60,28 @@ class WriterLock:
         return self._id
 
     def _acquire(self) -> None:
-        self._id, self._pid, self._folders = uuid.uuid4().hex[:16], os.getpid(), set()
         self.folder.mkdir(parents=True, exist_ok=True)
-        fresh = self.folder / f".{self._id}.new"  # locked before it gets the name gc looks at
-        fd = os.open(fresh, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o664)
-        if fcntl is not None:
+        while True:
+            writer = uuid.uuid4().hex[:16]
+            fresh = self.folder / f".{writer}.new"  # locked before it gets the name temporaries point at
+            fd = os.open(fresh, os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o664)
             fcntl.flock(fd, fcntl.LOCK_EX)
-        os.write(fd, (json.dumps({"host": socket.gethostname(), "pid": os.getpid(),
-                                  "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}) + "\n").encode())
-        os.rename(fresh, self.folder / f"{self._id}.lock")
-        self._fd = fd
+            os.write(fd, (json.dumps({"host": socket.gethostname(), "pid": os.getpid(),
+                                      "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}) + "\n").encode())
+            try:
+                os.rename(fresh, self.folder / f"{writer}.lock")
+                break
+            except FileNotFoundError:  # a gc took it, unlocked, for a dead writer's: start again
+                os.close(fd)
+        self._id, self._pid, self._folders, self._fd = writer, os.getpid(), set(), fd
+        atexit.register(self._release, os.getpid())
+
+    def _release(self, pid: int) -> None:
+        """At a clean exit: the lock file goes (a killed process leaves it to gc)."""
+        if self._pid == pid == os.getpid():
+            (self.folder / f"{self._id}.lock").unlink(missing_ok=True)
+            os.close(self._fd)
+            self._pid = None
 
     def note_folder(self, folder: Path) -> None:
         """Record, before the first temporary goes there, that this process writes in ``folder``."""
@@ -117,7 +126,7 @@ def is_alive(folder: Path, writer: str) -> bool:
     if own.held and own._id == writer:
         return True  # never test our own lock: closing a test descriptor may drop it (NFS)
     try:
-        fd = os.open(folder / f"{writer}.lock", os.O_RDWR)
+        fd = _open(folder / f"{writer}.lock")
     except (FileNotFoundError, NotADirectoryError):
         return False
     try:
@@ -138,7 +147,7 @@ def dead_writers(folder: Path) -> Iterator[tuple[str, list[str]]]:
         if path.suffix not in (".lock", ".new") or (own.held and own._id == writer):
             continue
         try:
-            fd = os.open(path, os.O_RDWR)
+            fd = _open(path)
         except FileNotFoundError:
             continue
         try:
@@ -149,12 +158,21 @@ def dead_writers(folder: Path) -> Iterator[tuple[str, list[str]]]:
             os.close(fd)
 
 
+def _open(path: Path, flags: int = 0) -> int:
+    """Open a lock file for locking: read-write where allowed (NFS wants it for an exclusive
+    lock), read-only where another user's umask left it so."""
+    try:
+        return os.open(path, os.O_RDWR | flags, 0o664)
+    except PermissionError:
+        return os.open(path, os.O_RDONLY)
+
+
 def _try_lock(fd: int) -> bool:
-    if fcntl is None:
-        return False
+    """Whether the lock on ``fd`` could be taken now (then its holder is gone); False when
+    that cannot be proved (held, or a filesystem that refuses the attempt)."""
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
+    except OSError:
         return False
     return True
 
@@ -163,10 +181,9 @@ def _try_lock(fd: int) -> bool:
 def commit_lock(folder: Path, *, exclusive: bool = False):
     """Shared while a writer commits an entry; exclusive while gc removes unmanifested files."""
     folder.mkdir(parents=True, exist_ok=True)
-    fd = os.open(folder / COMMITS, os.O_RDWR | os.O_CREAT, 0o664)
+    fd = _open(folder / COMMITS, os.O_CREAT)
     try:
-        if fcntl is not None:
-            fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
         yield
     finally:
         os.close(fd)

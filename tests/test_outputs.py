@@ -80,7 +80,7 @@ def test_a_preview_on_the_drawings_and_a_sheet_on_the_texture_are_refused(tmp_pa
     code, err = render(ball, capsys)
     assert code == 2
     assert f"/Shot/Preview.path @art/####.png@ would overwrite an input of the shot, /Graph/Scan.inputs:art ({ball.parent}/art/####.png)" in err, err
-    assert f"/Shot/ContactSheet.sheet @texture.png@ would overwrite an input of the shot, /Graph/Render.inputs:texture" in err
+    assert "/Shot/ContactSheet.sheet @texture.png@ would overwrite an input of the shot, /Graph/Render.inputs:texture" in err
     assert digest_tree(ball.parent) == inputs and not (ball.parent / ".celtex").exists()
 
 
@@ -249,6 +249,23 @@ def test_gc_removes_a_killed_writers_debris_and_keeps_a_live_writers(tmp_path, c
     assert verify_cache(cache_root) == 4 and json.loads((outputs / "toy.0001.json").read_text())["value"] == 6 + 10 + 1
 
 
+def test_gc_run_again_and_again_during_a_render_takes_nothing_the_render_needs(tmp_path, capsys):
+    shot = write_toy_shot(tmp_path / "shot", frames=4, sleep=0.3)
+    cache_root = shot.parent / ".celtex/cache"
+    proc = subprocess.Popen([*CELTEX, "render", str(shot), "--quiet", "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sweeps = 0
+    while proc.poll() is None and sweeps < 2000:  # bounded: the render takes a few seconds
+        sweeps += main(["cache", "gc", "--cache", str(cache_root)]) == 0
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    print("gc sweeps during the render:", sweeps)
+    assert sweeps > 5  # measured 519-823: gc ran all through the render
+    assert verify_cache(cache_root) == 1 + 1 + 4 + 4
+    for f in range(1, 5):
+        assert json.loads((shot.parent / f"render/toy.{f:04d}.json").read_text())["value"] == 6 + 10 * f + f
+
+
 def test_gc_removes_entry_files_without_a_manifest_whatever_their_age(tmp_path, capsys):
     shot = write_toy_shot(tmp_path / "shot", frames=2)
     assert render(shot, capsys)[0] == 0
@@ -290,3 +307,28 @@ def test_a_killed_render_leaves_debris_that_gc_removes(tmp_path):
     gc = subprocess.run([*CELTEX, "cache", "gc", str(shot)], capture_output=True, text=True)
     assert gc.returncode == 0 and "removed 1 temporary" in gc.stdout, gc.stdout + gc.stderr  # frame 1's half sum
     assert not list(sum_dir.glob(f"{TMP_PREFIX}*")) and not list((sum_dir.parent / ".locks").glob("*.lock"))
+
+
+@pytest.mark.parametrize("refused", [[], ["reflink"], ["reflink", "copy_file_range"]],
+                         ids=["as the filesystem allows", "no reflink", "neither reflink nor copy_file_range"])
+def test_clone_copies_every_byte_whichever_way_the_filesystem_allows(tmp_path, monkeypatch, refused):
+    import errno
+    import fcntl
+
+    from celtex.graph import deliver
+
+    data = os.urandom(3 << 20)
+    (tmp_path / "src").write_bytes(data)
+    if "reflink" in refused:
+        monkeypatch.setattr(fcntl, "ioctl", lambda *a: (_ for _ in ()).throw(OSError(errno.EOPNOTSUPP, "no")))
+    if "copy_file_range" in refused:
+        real = os.copy_file_range
+
+        def half_then_fail(src, dst, count):  # fails after copying some: the copy starts over
+            if os.lseek(src, 0, os.SEEK_CUR):
+                raise OSError(errno.EXDEV, "cross-device")
+            return real(src, dst, 1 << 20)
+        monkeypatch.setattr(os, "copy_file_range", half_then_fail)
+    with open(tmp_path / "src", "rb") as src, open(tmp_path / "dst", "xb") as dst:
+        deliver.clone(src.fileno(), dst.fileno())
+    assert (tmp_path / "dst").read_bytes() == data
