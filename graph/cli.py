@@ -127,20 +127,29 @@ def cmd_schema(args) -> int:
     return EXIT_OK
 
 
-def _chosen_cache(args) -> tuple[Path, str]:
+def _chosen_cache(args, shot) -> tuple[Path, str]:
     """The cache ``celtex cache`` looks at, and which setting chose it: ``--cache``, then
     ``$CELTEX_CACHE``, then the shot's (as ``render`` finds it), then ./.celtex/cache."""
     if args.cache:
         return Path(args.cache).resolve(), "--cache"
     if os.environ.get("CELTEX_CACHE"):
         return Path(os.environ["CELTEX_CACHE"]).resolve(), "$CELTEX_CACHE"
-    if args.shot:
-        return load_shot(args.shot).cache_dir.resolve(), f"the cache of {args.shot}"
+    if shot is not None:
+        return shot.cache_dir.resolve(), f"the cache of {args.shot}"
     return Path(".celtex/cache").resolve(), "the default: .celtex/cache in the current folder"
 
 
 def cmd_cache(args) -> int:
-    root, source = _chosen_cache(args)
+    shot = load_shot(args.shot) if args.shot else None
+    root, source = _chosen_cache(args, shot)
+    if args.action == "gc" and shot is not None:
+        from .deliver import old_temporaries
+
+        old = old_temporaries(shot)
+        for path in old:
+            path.unlink(missing_ok=True)
+        if old:
+            print(f"removed {len(old)} hidden links an older celtex left beside the outputs of {args.shot}")
     if not root.is_dir():
         print(f"celtex: no cache at {root} ({source}); name one with a shot, --cache DIR or $CELTEX_CACHE",
               file=sys.stderr)

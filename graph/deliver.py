@@ -12,12 +12,14 @@ new one, never half of one. An output that already holds the entry's bytes is le
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import stat
 import sys
 from pathlib import Path
 
 from .cache import FileDigests
+from .containment import can_coincide
 from .writers import WriterLock, temporary_beside
 
 #: linux/fs.h: _IOW(0x94, 9, int)
@@ -77,3 +79,21 @@ def clone(src: int, dst: int) -> None:
             os.lseek(dst, 0, os.SEEK_SET)
     with open(src, "rb", closefd=False) as inp, open(dst, "wb", closefd=False) as out:
         shutil.copyfileobj(inp, out, 1 << 20)
+
+
+#: The hidden link an older celtex left beside an output (``.ball.0001.exr.1f2e3d4c``) each
+#: time os.replace found both names linked to one file.
+_OLD_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.[0-9a-f]{8}$")
+
+
+def old_temporaries(shot, out_dir: Path | None = None) -> list[Path]:
+    """The hidden links older celtex versions left beside ``shot``'s frame outputs (under the
+    output root ``out_dir``): no running celtex writes such names any more."""
+    found = set()
+    for out in shot.outputs:
+        pattern = os.path.normpath(shot.output_root(out_dir) / out.path)
+        folder = Path(pattern).parent  # a folder named by a frame number is not looked into
+        if folder.is_dir():
+            found |= {p for p in folder.iterdir()
+                      if (m := _OLD_TEMPORARY.match(p.name)) and can_coincide(str(folder / m["name"]), pattern)}
+    return sorted(found)

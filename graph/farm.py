@@ -12,8 +12,8 @@ go through the shared write-once cache, so a unit run twice, by a retry or by tw
 once, is harmless.
 
 The scheduler is a local cluster (one single-threaded worker process per core, on loopback,
-each dying with the celtex process that started it: :func:`dask_setup`) or an existing one at ``tcp://HOST:PORT`` whose workers see the shot and the cache on shared
-storage. A unit whose worker died is submitted again, with its downstream units, up to
+each dying with the celtex process that started it: :func:`dask_setup`) or an existing one
+at ``tcp://HOST:PORT`` whose workers see the shot and the cache on shared storage. A unit whose worker died is submitted again, with its downstream units, up to
 ``retries`` times; Dask's own ``retries=`` covers a unit that raised (a worker that could not
 load the shot, say). A node failing at a frame is an Outcome, not an exception: it fails that
 frame's downstream tasks only, and the other frames finish.

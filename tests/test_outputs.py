@@ -277,6 +277,19 @@ def test_gc_removes_entry_files_without_a_manifest_whatever_their_age(tmp_path, 
     assert verify_cache(cache_root) == 5 and len(cache_files(cache_root)) == 5 + (1 + 2) + 1 + 2
 
 
+def test_gc_of_a_shot_removes_the_hidden_links_an_older_celtex_left_beside_its_outputs(tmp_path, capsys):
+    shot = write_toy_shot(tmp_path / "shot", frames=2)
+    assert render(shot, capsys)[0] == 0
+    render_dir = shot.parent / "render"
+    old = [render_dir / ".toy.0001.json.8bb76407", render_dir / ".toy.0002.json.d913325e"]
+    kept = [render_dir / ".toy.0001.json.notahex", render_dir / ".other.json.8bb76407", render_dir / "notes.txt"]
+    for path in old + kept:
+        path.write_text("x")
+    assert main(["cache", "gc", str(shot)]) == 0
+    assert "removed 2 hidden links an older celtex left beside the outputs" in capsys.readouterr().out
+    assert not any(p.exists() for p in old) and all(p.exists() for p in kept)
+
+
 def test_cache_commands_without_a_shot_or_cache_say_none_exists_and_make_none(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv("CELTEX_CACHE", raising=False)
