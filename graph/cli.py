@@ -292,7 +292,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("cache", help="inspect or clean a cache",
                        description="info: entries and size per node type. gc: remove the debris no running "
                                    "celtex holds (temporaries of killed renders, in the cache and beside "
-                                   "outputs; entry files without a manifest; the quarantine).")
+                                   "outputs; entry files without a manifest; the quarantine; with a shot, the hidden "
+                                   "links older celtex versions left beside its outputs).")
     p.add_argument("action", choices=["info", "gc"])
     p.add_argument("shot", nargs="?", help="a shot layer: look at the cache its renders use")
     p.add_argument("--cache", help="cache folder (default: $CELTEX_CACHE, else the shot's, else ./.celtex/cache)")

@@ -32,11 +32,13 @@ CELTEX = [sys.executable, "-m", "celtex.graph.cli"]
 
 @pytest.fixture(scope="module")
 def cluster():
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+    # a killed worker's restart may take longer than the 15 s after which the cluster gives its
+    # nanny up (distributed.deploy.lost-worker-timeout) on a loaded machine: seen at load 11 on 2 cores
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.deploy.lost-worker-timeout": "120s"}):
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=":0")
-    with cluster, Client(cluster) as client:
-        yield cluster.scheduler_address, client
+        with cluster, Client(cluster) as client:
+            yield cluster.scheduler_address, client
 
 
 def files(shot: Path) -> dict[str, bytes]:
