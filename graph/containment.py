@@ -135,6 +135,14 @@ def can_coincide(a: str, b: str, *, below: bool = False) -> bool:
     pb = _compile(b)
     if _FRAME not in pa and _BELOW not in pa and _FRAME not in pb:
         return a == b
+    literal = [_literal_run(pa), _literal_run(pb)]  # the folders before any frame number must agree,
+    if not (literal[0].startswith(literal[1]) or literal[1].startswith(literal[0])):
+        return False
+    ends = [_literal_run(pa[::-1]), _literal_run(pb[::-1])]  # and so must the ends (the extensions)
+    if not (ends[0].startswith(ends[1]) or ends[1].startswith(ends[0])):
+        return False
+    cut = min(map(len, literal))  # the common start says nothing more: walk from there
+    pa, pb = pa[cut:], pb[cut:]
     alphabet = {c for t in pa + pb if isinstance(t, str) for c in t} | set("0123456789-")
     start = (_closure(pa, {(0, 0)}), _closure(pb, {(0, 0)}))
     seen, todo = {start}, [start]
@@ -148,6 +156,16 @@ def can_coincide(a: str, b: str, *, below: bool = False) -> bool:
                 seen.add(step)
                 todo.append(step)
     return False
+
+
+def _literal_run(tokens: list) -> str:
+    """The characters before the first frame number (or :data:`_BELOW`)."""
+    run = []
+    for t in tokens:
+        if t is _FRAME or t is _BELOW:
+            break
+        run.append(t)
+    return "".join(run)
 
 
 def _compile(pattern: str) -> list:

@@ -133,6 +133,8 @@ def test_frame_patterns_coincide_where_some_frame_of_each_names_one_file():
     assert can_coincide("/s/r/a.####.png", "/s/r/a.#.png")  # frame 1234 of one, frame 1234 of the other
     assert not can_coincide("/s/r/a.####.png", "/s/r/a.v2.png")
     assert not can_coincide("/s/r/a.####.png", "/s/r/b.####.png")
+    assert not can_coincide("/s/r/a.####.png", "/s/r/a.0001.exr") and can_coincide("/s/r/a.%04d.png", "/s/r/a.12.png")
+    assert can_coincide("/s/r/####/a.png", "/s/r/-3/a.png") and not can_coincide("/s/r/####/a.png", "/s/r/x3/a.png")
     assert can_coincide("/s/r/", "/s/r/x/####.png", below=True)
     assert not can_coincide("/s/r/", "/s/rx/####.png", below=True)
     assert can_coincide("/s/####/", "/s/0001/a.png", below=True)
