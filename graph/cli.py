@@ -38,7 +38,10 @@ def add_shot_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
 
 
 def _shot_and_cache(args):
+    from .containment import check_outputs
+
     shot = load_shot(args.shot, cache_dir=args.cache)
+    check_outputs(shot, getattr(args, "out", None))  # before the cache folder is made: an invalid shot leaves no trace
     return shot, Cache(shot.cache_dir)
 
 
@@ -65,8 +68,9 @@ def cmd_render(args) -> int:
     for node, counts in report.counts().items():
         bits = ", ".join(f"{counts[s]} {s}" for s in ("computed", "cached", "failed", "skipped") if counts[s])
         print(f"  {node:<32} {bits}")
-    if report.written:
-        print(f"  wrote {len(report.written)} output files, e.g. {report.written[-1]}")
+    if report.written or report.kept:
+        print(f"  outputs: {len(report.written)} written, {len(report.kept)} already up to date, "
+              f"e.g. {(report.written or report.kept)[-1]}")
     for path in report.shot_outputs:
         print(f"  once per shot: {path}")
     for note in shot.upgrades:
@@ -194,8 +198,34 @@ def cmd_schema(args) -> int:
     return EXIT_OK
 
 
+def _chosen_cache(args, shot) -> tuple[Path, str]:
+    """The cache ``celtex cache`` looks at, and which setting chose it: ``--cache``, then
+    ``$CELTEX_CACHE``, then the shot's (as ``render`` finds it), then ./.celtex/cache."""
+    if args.cache:
+        return Path(args.cache).resolve(), "--cache"
+    if os.environ.get("CELTEX_CACHE"):
+        return Path(os.environ["CELTEX_CACHE"]).resolve(), "$CELTEX_CACHE"
+    if shot is not None:
+        return shot.cache_dir.resolve(), f"the cache of {args.shot}"
+    return Path(".celtex/cache").resolve(), "the default: .celtex/cache in the current folder"
+
+
 def cmd_cache(args) -> int:
-    cache = Cache(Path(args.cache or os.environ.get("CELTEX_CACHE") or ".celtex/cache"))
+    shot = load_shot(args.shot) if args.shot else None
+    root, source = _chosen_cache(args, shot)
+    if args.action == "gc" and shot is not None:
+        from .deliver import old_temporaries
+
+        old = old_temporaries(shot)
+        for path in old:
+            path.unlink(missing_ok=True)
+        if old:
+            print(f"removed {len(old)} hidden links an older celtex left beside the outputs of {args.shot}")
+    if not root.is_dir():
+        print(f"celtex: no cache at {root} ({source}); name one with a shot, --cache DIR or $CELTEX_CACHE",
+              file=sys.stderr)
+        return EXIT_USAGE
+    cache = Cache(root, create=False)
     if args.action == "info":
         stats = cache.info()
         print(f"cache {cache.root}")
@@ -350,9 +380,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=str(SCHEMA_DIR), help="folder to write (default: the installed schemas/)")
     p.add_argument("--check", action="store_true", help="only check the files are up to date")
     p.set_defaults(func=cmd_schema)
-    p = sub.add_parser("cache", help="inspect or clean a cache")
+    p = sub.add_parser("cache", help="inspect or clean a cache",
+                       description="info: entries and size per node type. gc: remove the debris no running "
+                                   "celtex holds (temporaries of killed renders, in the cache and beside "
+                                   "outputs; entry files without a manifest; the quarantine; with a shot, the hidden "
+                                   "links older celtex versions left beside its outputs).")
     p.add_argument("action", choices=["info", "gc"])
-    p.add_argument("--cache", help="cache folder (default: $CELTEX_CACHE or ./.celtex/cache)")
+    p.add_argument("shot", nargs="?", help="a shot layer: look at the cache its renders use")
+    p.add_argument("--cache", help="cache folder (default: $CELTEX_CACHE, else the shot's, else ./.celtex/cache)")
     p.add_argument("--older-than", type=float, metavar="DAYS", help="gc: also remove entries not used for DAYS")
     p.set_defaults(func=cmd_cache)
     for ep in sorted(entry_points(group=COMMANDS_GROUP), key=lambda e: e.name):

@@ -4,30 +4,33 @@ distributed, see farm.py).
 Tasks run as soon as their upstream tasks are done; a failed task fails only the tasks that
 need it, so the other frames finish. Then the nodes that run once per shot (the contact
 sheet) run in this process over every frame whose inputs are in the cache. Terminal outputs
-are written where the shot's ``CeltexOutput`` prims say, and the history that ``--explain``
-compares against is updated.
+are copied where the shot's ``CeltexOutput`` prims say (see deliver.py), and the history
+that ``--explain`` compares against is updated. Pool workers die with the process that
+started them (lifeline.py), so a killed render leaves no worker behind.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
-import shutil
 import sys
 import time
-import uuid
 from collections import Counter, defaultdict
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cache import Cache
+from .containment import check_outputs
+from .deliver import deliver
+from .errors import OutputFailure
 from .evaluate import (
     Outcome, Plan, Task, cached_outcome, make_plan, make_shot_plan, needed_nodes, run_serial, run_task, skipped_outcome,
     upstream_failures,
 )
 from .farm import run_dask
 from .history import History, explain_change
+from .lifeline import die_with_parent
 from .shot import Shot, load_shot
 
 
@@ -35,13 +38,15 @@ from .shot import Shot, load_shot
 class RunReport:
     outcomes: dict[str, Outcome]
     plan: Plan
-    written: list[Path] = field(default_factory=list)
-    shot_outputs: list[Path] = field(default_factory=list)  # written by nodes that run once per shot
+    written: list[Path] = field(default_factory=list)  # outputs copied out of the cache
+    kept: list[Path] = field(default_factory=list)  # outputs that held the entry's bytes already
+    unwritten: list[OutputFailure] = field(default_factory=list)
+    shot_outputs: list[Path] = field(default_factory=list)  # written (or kept) for nodes that run once per shot
     seconds: float = 0.0
 
     @property
     def failures(self):
-        return self.plan.failures + [o.error for o in self.outcomes.values() if o.error is not None]
+        return self.plan.failures + [o.error for o in self.outcomes.values() if o.error is not None] + self.unwritten
 
     def counts(self) -> dict[str, Counter]:
         per_node: dict[str, Counter] = defaultdict(Counter)
@@ -88,7 +93,8 @@ class Progress:
 _WORKER: dict = {}
 
 
-def _init_worker(shot_path: str, cache_dir: str) -> None:
+def _init_worker(shot_path: str, cache_dir: str, parent: int) -> None:
+    die_with_parent(parent)
     _WORKER["shot"] = load_shot(shot_path, cache_dir=cache_dir)
     _WORKER["cache"] = Cache(Path(cache_dir))
 
@@ -106,7 +112,7 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
     pending = {t.key: t for t in tasks}
     context = multiprocessing.get_context("spawn")  # no fork: USD and GL state stay per process
     with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                             initargs=(str(shot.path), str(cache.root))) as pool:
+                             initargs=(str(shot.path), str(cache.root), os.getpid())) as pool:
         running, running_keys = {}, set()
         while pending or running:
             for key, task in list(pending.items()):
@@ -135,10 +141,11 @@ def run_pool(shot: Shot, tasks: list[Task], cache: Cache, progress: Progress, wo
 
 
 def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome], cache: Cache,
-                           out_dir: Path | None) -> list[Path]:
-    """Link (or copy) each frame's terminal cache entries (and the per-shot nodes' entries) to
-    the shot's output paths."""
-    written = []
+                           out_dir: Path | None) -> tuple[list[Path], list[Path], list[OutputFailure]]:
+    """Copy each frame's terminal cache entries to the shot's output paths; returns the
+    outputs written, those left alone (they held the entry's bytes already), and one failure
+    per output that could not be written (the others still are)."""
+    written, kept, failed = [], [], []
     for frame, keys in [*sorted(plan.keys.items()), (None, plan.shot_keys)]:
         for out in shot.outputs:
             key = keys.get(out.node)
@@ -146,15 +153,14 @@ def write_terminal_outputs(shot: Shot, plan: Plan, outcomes: dict[str, Outcome],
                 continue
             entry = cache.lookup(shot.nodes[out.node].type.name, outcomes[key].entry_key or key)
             dest = shot.output_path(out, frame, out_dir)
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            tmp = dest.with_name(f".{dest.name}.{uuid.uuid4().hex[:8]}")
             try:
-                os.link(entry.files[out.output], tmp)
-            except OSError:
-                shutil.copyfile(entry.files[out.output], tmp)
-            os.replace(tmp, dest)
-            written.append(dest)
-    return written
+                fresh = deliver(entry.files[out.output], entry.manifest["outputs"][out.output]["sha256"], dest,
+                                cache.writer, cache.digests)
+            except OSError as exc:
+                failed.append(OutputFailure(out.prim, frame, str(dest), exc.strerror or str(exc)))
+                continue
+            (written if fresh else kept).append(dest)
+    return written, kept, failed
 
 
 def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None = 1, out_dir: Path | None = None,
@@ -169,6 +175,7 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
     finish frames on many machines at once), the nodes that run once per shot run here over
     every frame of the shot whose inputs are in the cache; ``frames`` empty runs only those.
     """
+    check_outputs(shot, out_dir)
     plan = make_plan(shot, frames, cache)
     history = History(cache.root / "history.sqlite")
     tasks = list(plan.tasks.values())
@@ -183,13 +190,14 @@ def render(shot: Shot, frames: list[int], cache: Cache, *, workers: int | None =
     else:
         outcomes = run_pool(shot, tasks, cache, bar, workers)
     report = RunReport(outcomes, plan)
-    report.written = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
+    report.written, report.kept, report.unwritten = write_terminal_outputs(shot, plan, outcomes, cache, out_dir)
     if per_shot:
         shot_plan = make_shot_plan(shot, cache, plan.keys)
         found_before |= _explained_before(shot_plan, cache, explain)
         bar.total -= per_shot - len(shot_plan.tasks)  # a node with no frame in the cache has no task
         outcomes |= run_serial(shot, list(shot_plan.tasks.values()), cache, bar.update)
-        report.shot_outputs = write_terminal_outputs(shot, shot_plan, outcomes, cache, out_dir)
+        shot_written, shot_kept, shot_failed = write_terminal_outputs(shot, shot_plan, outcomes, cache, out_dir)
+        report.shot_outputs, report.unwritten = shot_written + shot_kept, report.unwritten + shot_failed
         plan.tasks |= shot_plan.tasks
         plan.shot_keys = shot_plan.shot_keys
     bar.close()

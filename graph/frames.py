@@ -92,6 +92,18 @@ def is_frame_numbered(path: str) -> bool:
     return bool(_PATTERN.search(path))
 
 
+def split_frame_pattern(path: str) -> list[str | None]:
+    """``path`` as its literal pieces, with ``None`` where :func:`frame_path` puts a frame
+    number (``a.####.exr`` -> ``["a.", None, ".exr"]``), to reason about every file a
+    pattern can name without picking frames."""
+    pieces: list[str | None] = []
+    at = 0
+    for m in _PATTERN.finditer(path):
+        pieces += [path[at:m.start()], None]
+        at = m.end()
+    return [p for p in [*pieces, path[at:]] if p != ""]
+
+
 def frame_path(path: str, frame: float) -> str:
     """``path`` with its frame pattern replaced by the frame number: ``#`` is four digits,
     ``##``… as many digits as ``#``, ``@`` one digit each, ``%04d`` as printf. The one

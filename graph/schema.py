@@ -37,14 +37,14 @@ SHOT_PRIMS = [
      "stage's startTimeCode and endTimeCode; CeltexOutput children say where terminal "
      "outputs are written.",
      ['uniform int2 resolution = (512, 512) (\n        doc = "Image size (width, height) in pixels of every 2-D curve and image in the shot."\n    )',
-      'uniform string cacheDir (\n        doc = "Cache folder (a string: celtex writes it, USD tools must not resolve it); relative to the shot layer. --cache and $CELTEX_CACHE take precedence. Default: .celtex/cache beside the shot layer."\n    )']),
+      'uniform string cacheDir (\n        doc = "Cache folder (a string: celtex writes it, USD tools must not resolve it); relative to the shot layer. --cache and $CELTEX_CACHE take precedence. Default: .celtex/cache beside the shot layer. It may hold no input of the shot (celtex cache gc owns everything below it)."\n    )']),
     ("CeltexOutput",
      "A terminal output: the node output named by `source` is also written to `path` "
      "(its frame pattern replaced by the frame number: # is four digits, ## and longer runs "
      "that many, @ one digit each, %04d as printf; one file for a node that runs once per shot). "
      "Paths are strings, not assets: they name files celtex writes, not dependencies, so USD's "
      "dependency walk (packaging, validation) must not try to resolve them.",
-     ['uniform string path (\n        doc = "Frame-numbered output file, e.g. render/shot.####.exr (a once-per-shot node\'s: one file), relative to the folder of the layer that authors it."\n    )',
+     ['uniform string path (\n        doc = "Frame-numbered output file, e.g. render/shot.####.exr (a once-per-shot node\'s: one file), relative to the output root (render --out, default the shot\'s folder); it must stay inside it and never name an input of the shot."\n    )',
       'rel source (\n        doc = "The node output to write, e.g. </Graph/Composite.outputs:frame>."\n    )']),
 ]
 

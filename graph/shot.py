@@ -54,12 +54,17 @@ class Node:
 
 @dataclass(frozen=True)
 class ShotOutput:
-    """A terminal output: ``node.outputs:output`` is also written to ``path`` (with ####)."""
+    """A terminal output: ``node.outputs:output`` is also written to ``path`` (with ####).
+
+    ``path`` is as authored, relative to the output root (``--out``, default
+    the shot's folder); :func:`celtex.graph.containment.check_outputs` keeps them inside it.
+    """
 
     name: str
     node: str
     output: str
-    path: str  # one file, without ####, for a per-shot node's output
+    path: str  # relative to the output root; one file, without ####, for a per-shot node's output
+    prim: str = ""  # the CeltexOutput prim, for messages
 
 
 @dataclass
@@ -117,12 +122,14 @@ class Shot:
         return [p.name for p in node.type.params if p.type != "prim"
                 and (a := node.prim.GetAttribute(f"inputs:{p.name}")) and a.GetNumTimeSamples() > 1]
 
+    def output_root(self, out_dir: str | os.PathLike | None = None) -> Path:
+        """The folder every output path is relative to: ``out_dir`` (``--out``), or the shot's."""
+        return Path(os.path.abspath(out_dir)) if out_dir is not None else self.path.parent
+
     def output_path(self, out: ShotOutput, frame: float | None, out_dir: Path | None = None) -> Path:
         """Where a terminal output goes for ``frame`` (``frame`` None: a per-shot node's output)."""
         path = frame_path(out.path, frame) if frame is not None else out.path
-        if out_dir is not None:
-            path = os.path.join(out_dir, os.path.relpath(path, self.path.parent))
-        return Path(path)
+        return Path(os.path.normpath(self.output_root(out_dir) / path))
 
 
 def to_python(value: Any) -> Any:
@@ -294,8 +301,7 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
             problems.append(f"{where}.path: {out_path} is frame-numbered, but {node_path} runs once per shot: "
                             "its output is one file")
             continue
-        outputs.append(ShotOutput(child.GetName(), node_path, output,
-                                  os.path.join(authoring_layer_dir(out_attr, Usd.TimeCode.Default()), out_path)))
+        outputs.append(ShotOutput(child.GetName(), node_path, output, out_path, where))
     if problems:
         raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
     order = _topological_order(resolved)

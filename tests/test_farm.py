@@ -32,18 +32,20 @@ CELTEX = [sys.executable, "-m", "celtex.graph.cli"]
 
 @pytest.fixture(scope="module")
 def cluster():
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+    # a killed worker's restart may take longer than the 15 s after which the cluster gives its
+    # nanny up (distributed.deploy.lost-worker-timeout) on a loaded machine: seen at load 11 on 2 cores
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.deploy.lost-worker-timeout": "120s"}):
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                dashboard_address=":0")
-    with cluster, Client(cluster) as client:
-        yield cluster.scheduler_address, client
+        with cluster, Client(cluster) as client:
+            yield cluster.scheduler_address, client
 
 
 def files(shot: Path) -> dict[str, bytes]:
     """Every cache entry's files (not the manifests, which say who wrote them) and every output."""
     folder = shot.parent
-    paths = [p for p in (folder / ".celtex/cache").rglob("*") if p.is_file() and p.parent.name != "cache"
-             and not p.name.endswith(MANIFEST) and not p.name.startswith(TMP_PREFIX)]
+    paths = [p for p in (folder / ".celtex/cache").glob("[!.]*/*")  # node folders, not .locks
+             if p.is_file() and not p.name.endswith(MANIFEST) and not p.name.startswith(TMP_PREFIX)]
     paths += [p for p in (folder / "render").rglob("*") if p.is_file()]
     return {str(p.relative_to(folder)): p.read_bytes() for p in paths}
 
