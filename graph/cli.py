@@ -37,10 +37,12 @@ def add_shot_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     return parser
 
 
-def _shot_and_cache(args):
+def _shot_and_cache(args, shot=None):
+    """The shot (loaded unless given) and its cache, its outputs checked first: an invalid
+    shot leaves no trace, not even an empty cache folder."""
     from .containment import check_outputs
 
-    shot = load_shot(args.shot, cache_dir=args.cache)
+    shot = shot or load_shot(args.shot, cache_dir=args.cache)
     check_outputs(shot, getattr(args, "out", None))  # before the cache folder is made: an invalid shot leaves no trace
     return shot, Cache(shot.cache_dir)
 
@@ -53,7 +55,7 @@ def cmd_render(args) -> int:
         return EXIT_USAGE
     shot = load_shot(args.shot, cache_dir=args.cache)
     frames = select_frames(args.frames, shot.frames[0], shot.frames[-1])
-    cache = Cache(shot.cache_dir)
+    shot, cache = _shot_and_cache(args, shot)
     try:
         report = render(shot, frames, cache, workers=args.workers, out_dir=args.out,
                         progress=not args.quiet, explain=print if args.explain else None,

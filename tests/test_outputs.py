@@ -27,7 +27,7 @@ from celtex.graph.containment import can_coincide
 
 def set_output(shot: Path, path: str, *, extra: str = "") -> None:
     """Point the toy shot's output /Shot/Result at ``path`` (and add ``extra`` prim text)."""
-    text = shot.read_text().replace("@render/toy.####.json@", f"@{path}@")
+    text = shot.read_text().replace('"render/toy.####.json"', f'"{path}"')
     shot.write_text(text.replace("    def CeltexOutput \"Result\"", extra + "    def CeltexOutput \"Result\"", 1))
 
 
@@ -74,13 +74,15 @@ def test_an_output_outside_the_output_root_is_refused_before_anything_runs(tmp_p
 def test_a_preview_on_the_drawings_and_a_sheet_on_the_texture_are_refused(tmp_path, capsys):
     ball = copy_sample_shot("ball", tmp_path)
     text = ball.read_text()
-    text = text.replace("@render/ball.####.png@", "@art/####.png@").replace("@render/ball_contact_sheet.png@", "@texture.png@")
+    text = text.replace('"render/ball.####.png"', '"art/####.png"').replace('"render/ball_contact_sheet.png"', '"texture.png"')
     ball.write_text(text)
     inputs = digest_tree(ball.parent)
     code, err = render(ball, capsys)
     assert code == 2
-    assert f"/Shot/Preview.path @art/####.png@ would overwrite an input of the shot, /Graph/Scan.inputs:art ({ball.parent}/art/####.png)" in err, err
-    assert "/Shot/ContactSheet.sheet @texture.png@ would overwrite an input of the shot, /Graph/Render.inputs:texture" in err
+    # the drawings are one asset path per frame: each is named
+    assert f"/Shot/Preview.path @art/####.png@ would overwrite an input of the shot, /Graph/Scan.inputs:art ({ball.parent}/art/0001.png)" in err, err
+    assert f"({ball.parent}/art/0012.png)" in err
+    assert "/Shot/ContactSheet.path @texture.png@ would overwrite an input of the shot, /Graph/Render.inputs:texture" in err
     assert digest_tree(ball.parent) == inputs and not (ball.parent / ".celtex").exists()
 
 
@@ -99,7 +101,7 @@ def test_an_output_onto_an_input_the_cache_or_a_layer_is_refused(tmp_path, capsy
     code, err = render(shot, capsys, *(["--out", out] if out else []))
     if what is None:  # beside an input, never on it: allowed, and written
         assert code == 0, err
-        assert (shot.parent / "data/in.1.txt").is_file()
+        assert (shot.parent / "data/in.0001.txt").is_file()  # a single # is four digits
         return
     assert code == 2 and f"/Shot/Result.path @{path}@ would " in err and what in err, err
     assert not (shot.parent / ".celtex").exists()
@@ -108,7 +110,7 @@ def test_an_output_onto_an_input_the_cache_or_a_layer_is_refused(tmp_path, capsy
 def test_two_outputs_naming_one_file_are_refused(tmp_path, capsys):
     shot = write_toy_shot(tmp_path / "shot", frames=2)
     set_output(shot, "render/toy.####.json", extra='    def CeltexOutput "Frames"\n    {\n'
-               '        uniform asset path = @render/toy.%04d.json@\n        rel source = </Graph/Sum.outputs:frame>\n    }\n')
+               '        uniform string path = "render/toy.%04d.json"\n        rel source = </Graph/Sum.outputs:frame>\n    }\n')
     code, err = render(shot, capsys)
     assert code == 2 and "/Shot/Result.path @render/toy.####.json@ would overwrite the output /Shot/Frames.path" in err, err
 
@@ -178,7 +180,7 @@ def test_three_re_renders_of_the_ball_leave_no_hidden_file_and_touch_no_unchange
     ball = copy_sample_shot("ball", tmp_path)
     assert render(ball, capsys, "--frames", "1-2")[0] == 0
     outputs = sorted(p for p in (ball.parent / "render").rglob("*") if p.is_file())
-    assert len(outputs) == 3 * 2 + 1  # frame, preview and contact row per frame, and the sheet
+    assert len(outputs) == 2 * 2 + 1  # frame and preview per frame, and the sheet
     first = {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in outputs if p.name != "ball_contact_sheet.png"}
     for _ in range(3):
         assert render(ball, capsys, "--frames", "1-2")[0] == 0
