@@ -223,7 +223,7 @@ class Context:
 
 
 def compute_context(shot: Shot, task: Task, inputs: dict[str, list[Path]], outputs: dict[str, Path],
-                    failures: dict[str, list[NodeFailure]]) -> Context:
+                    failures: dict[str, list[NodeFailure]] | None = None) -> Context:
     """What ``task``'s compute is handed: its resolved parameters, its upstream files, where
     to write, the shot's stage masked to the prims it declares, and why a fallible input is
     missing."""
@@ -231,7 +231,7 @@ def compute_context(shot: Shot, task: Task, inputs: dict[str, list[Path]], outpu
     stage = shot.masked_stage(declared_prims(node.type, task.params))
     frames = list(task.frames) if task.frame is None else [task.frame]
     return Context(task.node, task.frame, frames, task.params, inputs, shot.resolution, outputs, stage,
-                   failures={name: [str(f) for f in fs] for name, fs in failures.items()})
+                   failures={name: [str(f) for f in fs] for name, fs in (failures or {}).items()})
 
 
 def run_task(shot: Shot, task: Task, cache: Cache, failures: dict[str, list[NodeFailure]] | None = None) -> Outcome:

@@ -205,8 +205,13 @@ def _open_layer_stack(path: Path) -> tuple[list, list[str]]:
     return layers, problems
 
 
-def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None) -> Shot:
+def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = None,
+              node_checks: bool = True) -> Shot:
     """Open and validate a shot layer. Raises :class:`ShotError` listing every problem.
+
+    ``node_checks=False`` leaves out the node types' own checks (``NodeType.validate``, e.g.
+    the warp's "no marker pairs yet"), for commands that look at a shot still being set up
+    (``celtex markers list``); everything the engine needs is checked all the same.
 
     Node prims written for older node type versions are upgraded in memory
     (:mod:`celtex.graph.upgrade`); ``Shot.upgrades`` says which.
@@ -268,7 +273,7 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
     for prim_path, node_type in typed.items():
         node = Node(prim_path, node_type, nodes[prim_path])
         param_problems = _check_params(node)
-        problems += param_problems or node_type.validate(stage, node.prim)
+        problems += param_problems or (node_type.validate(stage, node.prim) if node_checks else [])
         problems += _resolve_wires(node, nodes, reg)
         resolved[prim_path] = node
 

@@ -298,7 +298,7 @@ def _frame_view(args) -> FrameView:
     from celtex.graph.frames import select_frames
     from celtex.graph.shot import load_shot
 
-    shot = load_shot(args.shot, cache_dir=args.cache)
+    shot = load_shot(args.shot, cache_dir=args.cache, node_checks=False)  # a shot with no pairs yet is fine
     frame = select_frames(str(args.frame) if args.frame is not None else None, shot.frames[0], shot.frames[-1])[0]
     return frame_view(shot, Cache(shot.cache_dir), frame, warp=args.warp)
 

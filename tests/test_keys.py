@@ -10,6 +10,8 @@ from pxr import Sdf, Usd
 from hashes_valid import check_hashes_valid
 from sample_shots import copy_sample_shot
 from toy_nodes import ToyPeek, ToyPeekAround
+from test_fallible import write as write_fallible_shot
+from test_messages import SHOT as WARNING_SHOT
 from toy_shot import write_toy_shot
 
 from celtex.graph.cache import Cache
@@ -21,11 +23,14 @@ from celtex.graph.shot import Node, load_shot
 
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory):
-    """The ball (every celtex node type) and the toy shot (every toy type), frames 1-2
+    """The ball (every celtex node type) and the toy shots (every toy type), frames 1-2
     rendered: their tasks for frame 1, and their per-shot tasks, by node type."""
     folder = tmp_path_factory.mktemp("shots")
+    (folder / "warning").mkdir()
+    (folder / "warning" / "shot.usda").write_text(WARNING_SHOT)
     tasks = {}
-    for path in (copy_sample_shot("ball", folder), write_toy_shot(folder / "toy", frames=2, per_shot=True)):
+    for path in (copy_sample_shot("ball", folder), write_toy_shot(folder / "toy", frames=2, per_shot=True),
+                 folder / "warning" / "shot.usda", write_fallible_shot(folder / "fallible", fail_frame=-1)):
         assert main(["render", str(path), "--frames", "1-2", "--quiet"]) == 0
         shot = load_shot(path)
         cache = Cache(shot.cache_dir)

@@ -42,7 +42,7 @@ def no_pairs(ball) -> Path:
 
 def silhouette_chains(shot: Path, frame: int):
     """The silhouette stage's chains of a frame, from its committed cache entry."""
-    loaded = load_shot(shot)
+    loaded = load_shot(shot, node_checks=False)
     cache = Cache(loaded.cache_dir)
     key = make_plan(loaded, [frame], cache).keys[frame]["/Graph/Silhouette"]
     return read_chain_layer(cache.lookup("silhouette", key).files["chains"])[0]
@@ -122,11 +122,19 @@ def test_bad_frame_or_warp_node_is_a_usage_error(ball, capsys):
     assert "not a warp node of the shot (warp nodes: /Graph/Warp)" in capsys.readouterr().err
 
 
+def newest_row(shot: Path) -> Path:
+    """The contact row entry committed last (one frame is rendered at a time here)."""
+    return max((shot.parent / ".celtex" / "cache" / "contact_row").glob("*.row.png"), key=lambda p: p.stat().st_mtime_ns)
+
+
 def test_the_contact_row_is_drawn_where_the_warp_cannot_run_and_says_why(no_pairs, capsys):
+    # a pair the load accepts (a well-formed selector) but the warp cannot resolve on this frame
+    markers = Usd.Stage.Open(str(no_pairs.parent / "markers.usda"))
+    define_pair(markers, "/Markers/Pairs/outline", model="border:u0", drawing="/Markers/Strokes/outline")
+    markers.GetRootLayer().Save()
     assert main(["render", str(no_pairs), "--frames", str(FRAME), "--quiet"]) == 1
-    assert "failed at frame 3: no marker pairs under /Markers/Pairs" in capsys.readouterr().err
-    row_png = no_pairs.parent / "render" / "contact" / f"ball_row.{FRAME:04d}.png"
-    row = read_image(row_png).pixels[..., :3]
+    assert "no model marker 'border:u0' on frame 3" in capsys.readouterr().err
+    row = read_image(newest_row(no_pairs)).pixels[..., :3]
     panels = [row[:, i * 484:i * 484 + 480] for i in range(4)]
     ink = panels[0].mean(axis=2) < 0.5
     assert ink.sum() > 300  # the drawing is there (measured 763 px of ink)
@@ -136,11 +144,11 @@ def test_the_contact_row_is_drawn_where_the_warp_cannot_run_and_says_why(no_pair
     text = (panels[2][..., 0] > 0.5) & (panels[2][..., 1] < 0.35)  # the failure, in dark red words
     assert text.sum() > 200  # measured 970 px
 
-    markers = Usd.Stage.Open(str(no_pairs.parent / "markers.usda"))  # paired again: the full row
+    markers = Usd.Stage.Open(str(no_pairs.parent / "markers.usda"))  # paired right: the full row
     define_pair(markers, "/Markers/Pairs/outline", model="silhouette:0", drawing="/Markers/Strokes/outline")
     markers.GetRootLayer().Save()
     assert main(["render", str(no_pairs), "--frames", str(FRAME), "--quiet"]) == 0
-    warped = read_image(row_png).pixels[..., :3][:, 2 * 484:2 * 484 + 480]
+    warped = read_image(newest_row(no_pairs)).pixels[..., :3][:, 2 * 484:2 * 484 + 480]
     assert np.median(warped) == pytest.approx(0.8, abs=0.01)  # the render's grey card, no failure card
     ball_pixels = (np.abs(warped - 0.8).max(axis=2) > 0.05).sum()
     print("textured pixels in the warped panel", ball_pixels)
