@@ -121,8 +121,9 @@ def _as_time_code(time):
 def mesh_from_usd(prim, time, *, st_primvar: str = "st") -> TriMesh:
     """Read a ``UsdGeom.Mesh`` at a time code as a world-space, seam-split :class:`TriMesh`.
 
-    The prim's local-to-world transform at ``time`` is applied; polygons are fan-triangulated
-    (exact for the convex faces models use); holes (``holeIndices``) are dropped; a
+    The prim's local-to-world transform at ``time`` is applied; polygons are triangulated by
+    :func:`triangulate` (convex faces fanned, concave ones ear-clipped, self-crossing ones
+    refused); holes (``holeIndices``) are dropped; a
     ``leftHanded`` orientation is flipped so triangles are always counter-clockwise from the
     front. ``st`` may be vertex, varying or faceVarying, indexed or not: each distinct
     (point, st) pair becomes one vertex, so a faceVarying seam yields two (§3b: the model
@@ -216,7 +217,11 @@ def mesh_from_usd(prim, time, *, st_primvar: str = "st") -> TriMesh:
     corner_vertex = corner_vertex.reshape(-1)
     source_point = unique_keys[:, 0].astype(np.int64)
 
-    triangles, face_index = _fan_triangulate(counts, corner_vertex)
+    try:
+        corners, face_index = triangulate(points, counts, indices)
+    except MeshError as error:
+        raise MeshError(f"{path}: {error}") from None
+    triangles = corner_vertex[corners]
     keep = keep_face[face_index]
     triangles, face_index = triangles[keep], face_index[keep]
     orientation = geom.GetOrientationAttr().Get(tc)
@@ -243,16 +248,148 @@ def _local_to_world(geom, tc) -> np.ndarray:
     return np.array(geom.ComputeLocalToWorldTransform(tc), dtype=np.float64).T
 
 
-def _fan_triangulate(counts: np.ndarray, corner_vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Fan-triangulate polygons: face corners (c0, ck, ck+1) for k = 1 .. n-2."""
+def _fan(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Fan triangles of polygons as face-corner indices: (c0, ck, ck+1) for k = 1 .. n-2."""
     starts = np.cumsum(counts) - counts
     n_tris = counts - 2
     tri_face = np.repeat(np.arange(len(counts)), n_tris)
     first_tri = np.cumsum(n_tris) - n_tris
     k = np.arange(int(n_tris.sum())) - np.repeat(first_tri, n_tris) + 1
     base = starts[tri_face]
-    corners = np.stack([base, base + k, base + k + 1], axis=1)
-    return corner_vertex[corners], tri_face
+    return np.stack([base, base + k, base + k + 1], axis=1), tri_face
+
+
+def _newell_normal(corners: np.ndarray) -> np.ndarray:
+    """Newell's normal (F, 3) of polygons (F, n, 3): twice the vector area, along the winding."""
+    return np.cross(corners, np.roll(corners, -1, axis=1)).sum(axis=1)
+
+
+def _convex(corners: np.ndarray) -> np.ndarray:
+    """Whether each polygon (F, n, 3) is convex: it turns one way at every corner (about its
+    Newell normal; a zero-length edge or a straight corner turns neither way) and once round.
+    A degenerate polygon (its corners on one line, or not finite) counts as convex: a fan of
+    it draws nothing (and a non-finite point is refused when the mesh is made)."""
+    normal = _newell_normal(corners)
+    edge = np.roll(corners, -1, axis=1) - corners
+    for _ in range(corners.shape[1] - 1):  # a zero-length edge goes on as the edge before it
+        edge = np.where(np.all(edge == 0, axis=2, keepdims=True), np.roll(edge, 1, axis=1), edge)
+    before = np.roll(edge, 1, axis=1)
+    sine = np.einsum("fnk,fk->fn", np.cross(before, edge), normal)
+    cosine = np.einsum("fnk,fnk->fn", before, edge) * np.linalg.norm(normal, axis=1)[:, None]
+    scale = np.linalg.norm(before, axis=2) * np.linalg.norm(edge, axis=2) * np.linalg.norm(normal, axis=1)[:, None]
+    fan_area = np.linalg.norm(np.cross(corners[:, 1:-1] - corners[:, :1], corners[:, 2:] - corners[:, :1]), axis=2)
+    with np.errstate(invalid="ignore"):
+        turns_one_way = np.all(sine >= -1e-9 * scale, axis=1)
+        once_round = np.abs(np.arctan2(sine, cosine).sum(axis=1) - 2 * np.pi) < 1e-3
+        degenerate = ~(fan_area.sum(axis=1) > 0) | ~np.all(np.isfinite(corners), axis=(1, 2))
+    return degenerate | (turns_one_way & once_round)
+
+
+def _segments_cross(a, b, c, d) -> bool:
+    """Whether 2-D segments ab and cd share a point (touching or overlapping counts)."""
+    def orient(p, q, r):
+        return np.sign((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]))
+
+    def on(p, q, r):  # r on segment pq, given collinear
+        return min(p[0], q[0]) <= r[0] <= max(p[0], q[0]) and min(p[1], q[1]) <= r[1] <= max(p[1], q[1])
+
+    o1, o2, o3, o4 = orient(a, b, c), orient(a, b, d), orient(c, d, a), orient(c, d, b)
+    if o1 != o2 and o3 != o4:
+        return True
+    return ((o1 == 0 and on(a, b, c)) or (o2 == 0 and on(a, b, d))
+            or (o3 == 0 and on(c, d, a)) or (o4 == 0 and on(c, d, b)))
+
+
+def _ear_clip(polygon: np.ndarray) -> list[tuple[int, int, int]] | None:
+    """Triangles (indices into ``polygon``) of a simple 2-D polygon (m, 2) wound
+    counter-clockwise, by ear clipping; None where it is not simple (two edges that are not
+    neighbours meet, or no ear is left)."""
+    m = len(polygon)
+    for i in range(m):
+        for j in range(i + 2, m):
+            if i == 0 and j == m - 1:
+                continue  # neighbours across the closing edge
+            if _segments_cross(polygon[i], polygon[(i + 1) % m], polygon[j], polygon[(j + 1) % m]):
+                return None
+    remaining = list(range(m))
+    triangles = []
+    while len(remaining) > 3:
+        n = len(remaining)
+        for k in range(n):
+            a, b, c = remaining[k - 1], remaining[k], remaining[(k + 1) % n]
+            pa, pb, pc = polygon[a], polygon[b], polygon[c]
+            if (pb[0] - pa[0]) * (pc[1] - pa[1]) - (pb[1] - pa[1]) * (pc[0] - pa[0]) <= 0:
+                continue  # reflex or straight: no ear
+            others = polygon[[r for r in remaining if r not in (a, b, c)]]
+            d1 = (pb[0] - pa[0]) * (others[:, 1] - pa[1]) - (pb[1] - pa[1]) * (others[:, 0] - pa[0])
+            d2 = (pc[0] - pb[0]) * (others[:, 1] - pb[1]) - (pc[1] - pb[1]) * (others[:, 0] - pb[0])
+            d3 = (pa[0] - pc[0]) * (others[:, 1] - pc[1]) - (pa[1] - pc[1]) * (others[:, 0] - pc[0])
+            if np.any((d1 >= 0) & (d2 >= 0) & (d3 >= 0)):
+                continue  # another corner lies in it
+            triangles.append((a, b, c))
+            del remaining[k]
+            break
+        else:
+            return None
+    triangles.append(tuple(remaining))
+    return triangles
+
+
+def _not_simple(face: int, corners: int) -> MeshError:
+    return MeshError(f"face {face} ({corners} corners) is not a simple polygon: its edges cross; "
+                     "split it into simple faces")
+
+
+def triangulate(points: np.ndarray, counts: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Triangles of a polygon mesh, as face-corner indices (into ``indices``), and their faces.
+
+    A convex face is fanned from its first corner (exact, and what every renderer does); a
+    concave one is ear-clipped in the plane of its Newell normal, each triangle wound as the
+    face is. A face that is not a simple polygon (its edges cross, as a bow-tie's do) cannot
+    be triangulated without changing its shape and is refused, naming it. Triangles keep the
+    order of their faces.
+
+    Raises
+    ------
+    MeshError
+        For a face that is not a simple polygon (the message names the face index).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    counts = np.asarray(counts, dtype=np.int64)
+    corners, face = _fan(counts)
+    starts = np.cumsum(counts) - counts
+    concave = []
+    for n in np.unique(counts[counts > 3]):
+        faces = np.nonzero(counts == n)[0]
+        ring = starts[faces][:, None] + np.arange(n)
+        concave.extend(faces[~_convex(points[indices[ring]])].tolist())
+    if not concave:
+        return corners, face
+    clipped_corners, clipped_faces = [], []
+    for f in concave:
+        ring = starts[f] + np.arange(counts[f])
+        polygon = points[indices[ring]]
+        # drop repeated corners (a zero-length edge) before working in the face's plane
+        distinct = np.ones(len(ring), bool)
+        distinct[1:] = np.any(polygon[1:] != polygon[:-1], axis=1)
+        distinct[0] = np.any(polygon[0] != polygon[distinct][-1]) if distinct[1:].any() else True
+        ring, polygon = ring[distinct], polygon[distinct]
+        normal = _newell_normal(polygon[None])[0]
+        if not np.linalg.norm(normal) > 0:  # as much area wound each way: a symmetric bow-tie
+            raise _not_simple(f, counts[f])
+        axis_u = np.cross(normal, np.eye(3)[np.argmin(np.abs(normal))])
+        axis_u /= np.linalg.norm(axis_u)
+        axis_v = np.cross(normal / np.linalg.norm(normal), axis_u)
+        ears = _ear_clip(np.stack([polygon @ axis_u, polygon @ axis_v], axis=1))
+        if ears is None:
+            raise _not_simple(f, counts[f])
+        clipped_corners.append(ring[np.array(ears)])
+        clipped_faces.append(np.full(len(ears), f))
+    keep = ~np.isin(face, concave)
+    corners = np.concatenate([corners[keep], *clipped_corners])
+    face = np.concatenate([face[keep], *clipped_faces])
+    order = np.argsort(face, kind="stable")
+    return corners[order], face[order]
 
 
 def write_usd_mesh(stage, path: str, mesh: TriMesh):
@@ -419,6 +556,37 @@ def bent_sheet(
     return TriMesh(points, triangles, st, face, np.arange(len(st)))
 
 
+#: Points closer than this fraction of the mesh's size are one point for topology: a few
+#: float32 steps (2**-23 = 1.2e-7) at the mesh's scale, so a pole or seam written as
+#: repeated points welds even where a tool computed them in single precision.
+WELD_TOLERANCE = 1e-6
+
+
+def weld_points(points: np.ndarray, *, tolerance: float = WELD_TOLERANCE) -> tuple[np.ndarray, np.ndarray]:
+    """Merge coincident points: ``(welded, index)`` with ``points[i]`` welded into ``welded[index[i]]``.
+
+    Points within ``tolerance`` times the mesh's bounding-box diagonal of each other (linked
+    transitively) become one, keeping the first of them. A uv seam split for st, a pole
+    stored as a ring of repeated points, a sheet closed by repeating its first column: all are
+    one surface in the welded topology (paper §4.1's borders are edges of *one* polygon).
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    points = np.asarray(points, dtype=np.float64)
+    n = len(points)
+    if n == 0:
+        return points, np.zeros(0, dtype=np.int64)
+    reach = tolerance * max(float(np.linalg.norm(np.ptp(points, axis=0))), 1e-300)
+    pairs = cKDTree(points).query_pairs(reach, output_type="ndarray")
+    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)),
+                                    directed=False)
+    first = np.full(label.max() + 1, n)
+    np.minimum.at(first, label, np.arange(n))
+    return points[first], label.astype(np.int64)
+
+
 #: Parameter-space extremum of each border kind: (axis of st, value).
 BORDER_EXTREMA = {"border:u0": (0, 0.0), "border:u1": (0, 1.0), "border:v0": (1, 0.0), "border:v1": (1, 1.0)}
 
@@ -427,13 +595,17 @@ def border_labels(mesh: TriMesh, *, tolerance: float = 1e-3) -> tuple[str, ...]:
     """The kinds of border the mesh really has (paper §4.1: "a border edge is an edge adjacent
     to just one polygon of the mesh").
 
-    Edges are taken in the original point topology (``source_point``), so uv seams and the
-    collapsed rows at a sphere's poles are interior, not borders. A border edge whose two
-    ends lie at u = 0 (u = 1, v = 0, v = 1) within ``tolerance`` makes ``border:u0`` (…) a
-    kind this mesh has; the silhouette stage labels nothing else a border.
+    Edges are taken in the welded topology (:func:`weld_points`): uv seams, a sphere's poles
+    (one point split per triangle, or stored as a ring of repeated points) and a sheet closed
+    by repeating its first column are interior, not borders; triangles that welding collapses
+    are left out. A border edge whose two ends lie at u = 0 (u = 1, v = 0, v = 1) within
+    ``tolerance`` makes ``border:u0`` (…) a kind this mesh has; the silhouette stage labels
+    nothing else a border.
     """
-    tris = mesh.source_point[mesh.triangles]
-    corners = mesh.triangles
+    _, point = weld_points(mesh.points)
+    tris = point[mesh.triangles]
+    whole = (tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 2] != tris[:, 0])
+    tris, corners = tris[whole], mesh.triangles[whole]
     edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
     ends = np.concatenate([corners[:, [0, 1]], corners[:, [1, 2]], corners[:, [2, 0]]])
     key = np.sort(edges, axis=1)

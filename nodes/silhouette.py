@@ -11,7 +11,8 @@ Every boundary between two 4-neighbouring pixels is classified at once, vectoriz
    parameter is no edge). Within one model a jump counts only where the two surface
    points ``P`` are also apart in 3-D (``gap_ratio``): where they are neighbours on the
    surface the jump is a singularity of the parameterization — a sphere's pole, where
-   every u meets, or a texture seam — not a feature;
+   every u meets, or a texture seam — not a feature (the step beyond the farther pixel sets
+   the scale, see ``_boundaries``);
 3. a directed edge between the two pixel corners the pixels share, with ``p1`` on its left
    and ``p2`` on its right (step 5). *Left* is as seen on screen: walking along the edge, p1
    is on the walker's left hand. In image coordinates (x right, y down) an edge of direction
@@ -30,10 +31,15 @@ so the handful of ambiguous edges round a corner of the parameter domain join a 
 run instead of making chains of their own.
 
 Chains are then the connected components of edges of one type and one id, linked head to
-tail at pixel corners where the closer pixels' colours agree within ``link_tolerance``, and
-walked in order by depth-first search (scipy.sparse.csgraph). Where more than two edges of
-one type and id meet at a corner (a pinch, or a junction of several runs) the chains are
-split there: no edge is linked through that corner. All of it is linear in the pixels.
+tail at pixel corners where the closer pixels' colours agree within ``link_tolerance`` or no
+discontinuity parts them (a pole on the outline: u takes every value there along one
+surface), and walked in order by depth-first search (scipy.sparse.csgraph). Where more than
+two edges of one type and id meet at a corner (a pinch, or a junction of several runs) the
+chains are split there: no edge is linked through that corner. An open chain inside a model
+whose farther pixels are all one pixel from its outline (a strip one pixel thick at the
+limb: a facet of a coarse mesh seen edge-on, the triangles past a pole) cannot be told from
+the outline beside it; it is dropped and the outline linked through. All of it is linear in
+the pixels.
 """
 
 from __future__ import annotations
@@ -60,7 +66,8 @@ DEFAULT_TOLERANCE = 0.05
 #: apart across the steep direction of a limb, so they may differ by more than ``tolerance``.
 DEFAULT_LINK_TOLERANCE = 0.25
 #: A colour jump inside one model is a feature only where the 3-D gap between the two
-#: surface points exceeds this many times the 3-D step to the next pixel (see ``_boundaries``).
+#: surface points exceeds this many times the 3-D step to the next pixel on the farther
+#: side (see ``_boundaries``).
 DEFAULT_GAP_RATIO = 3.0
 
 #: Edges either side of an edge whose confidences choose its type (see ``_smoothed_types``).
@@ -116,14 +123,18 @@ def _beyond(pixel: np.ndarray, other: np.ndarray, H: int, W: int) -> tuple[np.nd
     return np.where(inside, rb * W + cb, pixel), inside
 
 
-def _boundaries(cov, ids, u, v, P, tolerance, periodic, gap_ratio):
+def _boundaries(cov, ids, u, v, Z, P, tolerance, periodic, gap_ratio):
     """Flat pixel indices (a, b) of every discontinuous 4-neighbour boundary, and its axis (0: a|b, 1: a/b).
 
     A colour jump between two pixels of one model counts only where their surface points are
-    also apart in 3-D: more than ``gap_ratio`` times the smaller 3-D step to the next pixel
-    on either side. Where the points are neighbours on the surface, the jump is a
-    singularity or seam of the parameterization (the pole of a sphere, where every u meets;
-    a texture seam), not a silhouette or border.
+    also apart in 3-D: more than ``gap_ratio`` times the 3-D step from the farther pixel to
+    the next one beyond it (from the closer pixel to the one beyond it where the farther
+    pixel has none on its model). Where the points are neighbours on the surface, the jump is
+    a singularity or seam of the parameterization (the pole of a sphere, where every u
+    meets; a texture seam), not a silhouette or border. The farther side sets the scale
+    because that is where a limb turns away: past a pole near the outline, or on a facet of a
+    coarse mesh seen edge-on, one pixel there spans as much of the surface as the jump; a
+    fold's far surface, seen face on, does not.
     """
     H, W = cov.shape
     idx = np.arange(H * W).reshape(H, W)
@@ -152,7 +163,10 @@ def _boundaries(cov, ids, u, v, P, tolerance, periodic, gap_ratio):
         beyond, ok = _beyond(near, other, H, W)
         ok &= covf[beyond] & (idf[beyond] == idf[near])
         steps.append(np.where(ok, np.linalg.norm(Pf[near] - Pf[beyond], axis=1), np.inf))
-    step = np.minimum(*steps)
+    Zf = Z.reshape(-1)
+    a_farther = Zf[pa] > Zf[pb]
+    far_step, near_step = np.where(a_farther, steps[0], steps[1]), np.where(a_farther, steps[1], steps[0])
+    step = np.where(np.isfinite(far_step), far_step, near_step)
     keep = np.ones(len(a), dtype=bool)
     keep[check] = ~(gap <= gap_ratio * step)
     return a[keep], b[keep], ax[keep]
@@ -251,7 +265,7 @@ def classify(
     cov = ids > 0
     if np.any(cov & ~(np.isfinite(u) & np.isfinite(v) & np.isfinite(Z) & np.all(np.isfinite(P), axis=-1))):
         raise UvImageError("covered pixels (id > 0) must have finite u, v, Z and P")
-    a, b, axis = _boundaries(cov, ids, u, v, P, tolerance, periodic, gap_ratio)
+    a, b, axis = _boundaries(cov, ids, u, v, Z, P, tolerance, periodic, gap_ratio)
 
     covf, Zf, idf, uf, vf = cov.reshape(-1), Z.reshape(-1), ids.reshape(-1), u.reshape(-1), v.reshape(-1)
     a_closer = covf[a] & (~covf[b] | (Zf[a] <= Zf[b]))
@@ -284,8 +298,32 @@ def classify(
     }
 
 
-def _successors(edges, cls, uf, vf, link_tolerance, periodic) -> np.ndarray:
-    """For each edge the next edge of its class (or -1): one in and one out of the class at the corner."""
+def _one_surface(a: np.ndarray, b: np.ndarray, edges, covf, idf, W: int) -> np.ndarray:
+    """Whether pixels ``a`` and ``b`` (the same, 4- or 8-neighbours: two closer pixels at one
+    corner) lie on one surface with no discontinuity between them: no edge separates them,
+    or, diagonally, them and one of the two pixels they both touch."""
+    n = covf.size
+    lo, hi = np.minimum(edges["p1"], edges["p2"]), np.maximum(edges["p1"], edges["p2"])
+    cut = np.sort(lo * n + hi)
+
+    def joined(x, y):
+        key = np.minimum(x, y) * n + np.maximum(x, y)
+        pos = np.minimum(np.searchsorted(cut, key), len(cut) - 1)
+        return covf[x] & covf[y] & (idf[x] == idf[y]) & (cut[pos] != key)
+
+    ra, ca = np.divmod(a, W)
+    rb, cb = np.divmod(b, W)
+    result = (a == b) | ((np.abs(ra - rb) + np.abs(ca - cb) == 1) & joined(a, b))
+    diagonal = (ra != rb) & (ca != cb)
+    for via in (ra * W + cb, rb * W + ca):
+        result |= diagonal & joined(a, via) & joined(via, b)
+    return result
+
+
+def _successors(edges, cls, uf, vf, link_tolerance, periodic, same_surface) -> np.ndarray:
+    """For each edge the next edge of its class (or -1): one in and one out of the class at
+    the corner, their closer pixels alike in colour or ``same_surface`` (a pole on the
+    outline, where u takes every value at one point)."""
     n = len(edges["tail"])
     n_cls = int(cls.max()) + 1 if n else 1
     out_key = edges["tail"] * n_cls + cls
@@ -306,6 +344,7 @@ def _successors(edges, cls, uf, vf, link_tolerance, periodic) -> np.ndarray:
     p_src, p_dst = edges["p1"][src], edges["p1"][cand]
     agree = (_param_distance(uf[p_src], uf[p_dst], periodic[0]) <= link_tolerance) & (
         _param_distance(vf[p_src], vf[p_dst], periodic[1]) <= link_tolerance)
+    agree |= same_surface(p_src, p_dst)
     succ[src[agree]] = cand[agree]
     return succ
 
@@ -364,6 +403,36 @@ def _walk(succ: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return order, comp[order], ~path_comps
 
 
+def _link(edges, idf, uf, vf, link_tolerance, periodic, W):
+    """Type the edges (smoothed along the contour) and link them into chains.
+
+    Sets ``edges["type"]``; returns the runs of edge indices, one per chain in walking order
+    and ordered by their first edge, each with its component labels, and ``closed`` per
+    component (see :func:`_walk`)."""
+    model = idf[edges["p1"]]
+    covf = idf > 0
+
+    def same_surface(a, b):
+        return _one_surface(a, b, edges, covf, idf, W)
+
+    contour = _successors(edges, model, uf, vf, link_tolerance, periodic, same_surface)
+    edges["type"] = _smoothed_types(edges["confidence"], contour)
+    succ = _successors(edges, edges["type"].astype(np.int64) + _N_TYPES * model, uf, vf, link_tolerance, periodic,
+                       same_surface)
+    order, label, closed = _walk(succ)
+    bounds = np.nonzero(np.diff(label))[0] + 1
+    runs = sorted(zip(np.split(order, bounds), np.split(label, bounds)), key=lambda rc: int(rc[0][0]))
+    return runs, closed
+
+
+def _on_outline_sliver(p1, p2, covf, idf, H, W) -> np.ndarray:
+    """Whether each edge lies inside its model with the farther pixel one pixel from the
+    outline: p2 is the model's, and the pixel beyond it (from p1) is not (nor the image's edge)."""
+    beyond, inside = _beyond(p2, p1, H, W)
+    own = covf[p2] & (idf[p2] == idf[p1])
+    return own & inside & ~(covf[beyond] & (idf[beyond] == idf[p1]))
+
+
 def find_chains(
     uv_image: dict,
     *,
@@ -407,15 +476,15 @@ def find_chains(
     vf = np.asarray(uv_image["v"], dtype=np.float64).reshape(-1)
     idf = np.asarray(uv_image["id"]).astype(np.int64).reshape(-1)
     Pf = np.asarray(uv_image["P"], dtype=np.float64).reshape(-1, 3)
-    model = idf[edges["p1"]]
-    contour = _successors(edges, model, uf, vf, link_tolerance, periodic)
-    edges["type"] = _smoothed_types(edges["confidence"], contour)
-    succ = _successors(edges, edges["type"].astype(np.int64) + _N_TYPES * model, uf, vf, link_tolerance, periodic)
-    order, label, closed = _walk(succ)
-
-    # split the ordered edges into one run per chain, chains ordered by their first edge
-    bounds = np.nonzero(np.diff(label))[0] + 1
-    runs = sorted(zip(np.split(order, bounds), np.split(label, bounds)), key=lambda rc: int(rc[0][0]))
+    covf = idf > 0
+    runs, closed = _link(edges, idf, uf, vf, link_tolerance, periodic, W)
+    thin = _on_outline_sliver(edges["p1"], edges["p2"], covf, idf, H, W)
+    drop = [run for run, comps in runs if not closed[comps[0]] and np.all(thin[run])]
+    if drop:
+        keep = np.ones(len(thin), dtype=bool)
+        keep[np.concatenate(drop)] = False
+        edges = {name: values[keep] for name, values in edges.items()}
+        runs, closed = _link(edges, idf, uf, vf, link_tolerance, periodic, W)
     W1 = W + 1
     chains = []
     for run, comps in runs:
@@ -483,7 +552,7 @@ class SilhouetteNode(NodeType):
     """CLASSIFY over the uv-image and the chains of its connected components (§4.1)."""
 
     name = "silhouette"
-    version = 2  # 2: chains stitched at shared corners, seam spurs dropped
+    version = 3  # 2: chains stitched at shared corners, seam spurs dropped; 3: poles, edge-on facets
     doc = "Find the visible silhouette and border chains of a uv-image (§4.1, CLASSIFY)."
     inputs = (Input("uv", "exr", "the uv-image from uv_render"),)
     params = (

@@ -12,8 +12,8 @@ sample's surface point, anywhere on a face) is its own graph node sending chords
 vertices within the same radius, so distances near it are exact and the sources' mutual
 distances come from the same run.
 
-Vertices closer than 1e-9 of the mesh's size (a uv seam split for st, a pole) are welded
-first, so the graph is not cut along the seam.
+Coincident vertices (a uv seam split for st, a pole) are welded first
+(:func:`celtex.nodes.mesh.weld_points`), so the graph is not cut along the seam.
 
 The heat method (Crane et al. 2013) was weighed and not built: it needs a cotangent
 Laplacian with boundary conditions for open sheets (the carpet), a time step tuned to the
@@ -29,8 +29,10 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
+
+from celtex.nodes.mesh import weld_points
 
 #: Sources per dijkstra call: bounds the float64 block scipy returns (sources x nodes).
 SOURCE_BLOCK = 64
@@ -93,18 +95,6 @@ def chord_graph(points: np.ndarray, triangles: np.ndarray, *, radius: float) -> 
                       shape=(n, n)).tocsr()
 
 
-def _weld(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Merge vertices closer than 1e-9 of the mesh's size (uv seams, poles): (welded, index of each)."""
-    tolerance = 1e-9 * max(float(np.linalg.norm(np.ptp(points, axis=0))), 1e-300)
-    pairs = cKDTree(points).query_pairs(tolerance, output_type="ndarray")
-    n = len(points)
-    _, label = connected_components(coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)),
-                                    directed=False)
-    first = np.full(label.max() + 1, n)
-    np.minimum.at(first, label, np.arange(n))
-    return points[first], label
-
-
 def surface_distances(points, triangles, sources, *, targets=None, radius: float = 3.0) -> SurfaceDistances:
     """Distances along the mesh surface from each source point to every vertex and target.
 
@@ -134,7 +124,7 @@ def surface_distances(points, triangles, sources, *, targets=None, radius: float
     targets = sources if targets is None else _check_points("targets", targets)
     if not radius > 0:
         raise ValueError(f"radius must be positive, got {radius}")
-    welded, vertex_of = _weld(points)
+    welded, vertex_of = weld_points(points)
     faces = vertex_of[triangles]
     faces = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])]
     if len(faces) == 0:
