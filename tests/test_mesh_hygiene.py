@@ -7,6 +7,8 @@ its poles are rings of repeated points and its seam a repeated column, all separ
 points, read through :func:`celtex.nodes.mesh.mesh_from_usd` as a user's would be.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdGeom, Vt
@@ -113,6 +115,22 @@ def test_a_ring_pole_sphere_has_one_closed_silhouette_wherever_its_pole_is(n_u, 
     xy = chains[0].xy  # the closed staircase encloses exactly the covered pixels
     area = 0.5 * np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1])
     assert area == -np.count_nonzero(uv["id"])
+
+
+@pytest.mark.parametrize("tilt", [0, 80])
+def test_the_outlines_of_two_spheres_are_never_joined(tilt):
+    # one texture id for both: the links across a pole must not run from one onto the other,
+    # whether they stand apart or one hides part of the other
+    camera = look_at_camera((0, 0, 8), (0, 0, 0), vertical_fov_deg=40, width=512, height=512)
+    for centres, closed in ((([-1.6, 0, 0.3], [1.6, 0, -0.3]), [True, True]),
+                            (([-0.9, 0, 0.5], [0.9, 0, -0.5]), [False, False, False])):
+        spheres = [grid_sphere(32, 16, tilt_deg=tilt + 7 * k) for k in range(2)]
+        spheres = [replace(s, points=s.points + c) for s, c in zip(spheres, centres)]
+        chains = find_chains(render_uv_image([(s, 1) for s in spheres], camera), periodic=(True, False), borders=())
+        assert sorted(c.closed for c in chains) == closed
+        for chain in chains:
+            on = [np.all(np.abs(np.linalg.norm(chain.P - c, axis=1) - 1) < 0.05) for c in centres]
+            assert sum(on) == 1  # every chain's surface points lie on one sphere
 
 
 def _outline_of_sphere(camera, radius: float, eye: np.ndarray, samples: int = 20000) -> np.ndarray:
