@@ -10,7 +10,9 @@ whose ``register(registry)`` function is called. A plugin that cannot be loaded 
 Beside node types, a plugin registers the folders it ships USD layers in (USD search paths,
 so a shot names ``@celtex/standard_graph.usda@`` instead of an installed path) and the
 upgrade functions of its node types: ``register_upgrade("warp", 1, fn)`` rewrites a node's
-opinions written for warp v1 into v2's (see :mod:`celtex.graph.upgrade`).
+opinions written for warp v1 into v2's, and ``register_output_upgrade("composite", 1, fn)``
+the shot's ``CeltexOutput`` opinions delivering an output v1 had and v2 has not (see
+:mod:`celtex.graph.upgrade`).
 """
 
 from __future__ import annotations
@@ -35,6 +37,10 @@ class PluginError(Exception):
 #: An upgrade function: rewrites one layer's opinions of a node prim (an ``Sdf.PrimSpec``)
 #: from one type version to the next.
 Upgrade = Callable[[object], None]
+#: An output upgrade: rewrites one layer's opinions of a ``CeltexOutput`` prim (an
+#: ``Sdf.PrimSpec``) whose source is a node (its ``Sdf.Path``) of the type, from one type
+#: version to the next.
+OutputUpgrade = Callable[[object, object], None]
 
 
 class Registry:
@@ -44,6 +50,7 @@ class Registry:
         self._types: dict[str, type[NodeType]] = {}
         self._origin: dict[str, str] = {}
         self._upgrades: dict[tuple[str, int], Upgrade] = {}
+        self._output_upgrades: dict[tuple[str, int], OutputUpgrade] = {}
         #: Folders searched for search-path asset paths (``@celtex/standard_graph.usda@``).
         self.search_paths: list[Path] = []
         #: The graph layer ``celtex new`` starts a shot from, as a search-path asset path
@@ -64,15 +71,21 @@ class Registry:
         """Register ``upgrade``, which rewrites ``type_name``'s opinions written for
         ``from_version`` into those of ``from_version + 1`` (OpenTimelineIO's schema
         upgrades). A version step with no function changes no opinion."""
-        if not isinstance(from_version, int) or from_version < 1:
-            raise ValueError(f"upgrade of {type_name!r}: from_version must be a positive int, got {from_version!r}")
-        if (type_name, from_version) in self._upgrades:
-            raise ValueError(f"upgrade of {type_name!r} from v{from_version} is registered twice")
-        self._upgrades[type_name, from_version] = upgrade
+        _add_upgrade(self._upgrades, "upgrade", type_name, from_version, upgrade)
+
+    def register_output_upgrade(self, type_name: str, from_version: int, upgrade: OutputUpgrade) -> None:
+        """Register ``upgrade``, which rewrites a layer's opinion of a ``CeltexOutput`` whose
+        source is a ``type_name`` node written for ``from_version`` into what
+        ``from_version + 1`` delivers (an output renamed, moved to another node or gone)."""
+        _add_upgrade(self._output_upgrades, "output upgrade", type_name, from_version, upgrade)
 
     def upgrades(self, type_name: str, from_version: int, to_version: int) -> list[Upgrade]:
         """The chain of upgrade functions taking ``type_name`` from one version to another."""
         return [u for v in range(from_version, to_version) if (u := self._upgrades.get((type_name, v)))]
+
+    def output_upgrades(self, type_name: str, from_version: int, to_version: int) -> list[OutputUpgrade]:
+        """The chain of output upgrades taking ``type_name``'s outputs from one version to another."""
+        return [u for v in range(from_version, to_version) if (u := self._output_upgrades.get((type_name, v)))]
 
     def add_search_path(self, folder: Path) -> None:
         """Let shots name the USD layers under ``folder`` by search path (``@pkg/layer.usda@``)."""
@@ -91,6 +104,14 @@ class Registry:
 
     def types(self) -> list[type[NodeType]]:
         return [self._types[n] for n in self.names()]
+
+
+def _add_upgrade(table: dict, what: str, type_name: str, from_version: int, upgrade) -> None:
+    if not isinstance(from_version, int) or from_version < 1:
+        raise ValueError(f"{what} of {type_name!r}: from_version must be a positive int, got {from_version!r}")
+    if (type_name, from_version) in table:
+        raise ValueError(f"{what} of {type_name!r} from v{from_version} is registered twice")
+    table[type_name, from_version] = upgrade
 
 
 _REGISTRY: Registry | None = None

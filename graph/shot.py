@@ -206,7 +206,7 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
     """
     from pxr import Tf, Usd
 
-    from .upgrade import VERSION_ATTR, apply_upgrades
+    from .upgrade import apply_upgrades
 
     path = Path(path).resolve()
     if not path.is_file():
@@ -236,26 +236,17 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
         cache_dir = os.environ.get("CELTEX_CACHE") or (
             os.path.join(path.parent, authored) if authored else path.parent / ".celtex" / "cache")
 
-    nodes = {str(p.GetPath()): p for p in stage.Traverse() if p.HasAttribute("node:type")}
-    typed: dict[str, type[NodeType]] = {}
-    for prim_path, prim in nodes.items():
-        type_name = prim.GetAttribute("node:type").Get()
-        node_type = reg.get(type_name)
-        if node_type is None:
-            problems.append(f"{prim_path}.node:type: unknown node type {type_name!r} (known: {', '.join(reg.names()) or 'none'})")
-            continue
-        version_attr = prim.GetAttribute(VERSION_ATTR)
-        if not version_attr or not version_attr.HasAuthoredValue():
-            problems.append(f"{prim_path}.{VERSION_ATTR}: missing; author the {type_name} version the node was "
-                            f"written for (uniform int {VERSION_ATTR} = {node_type.version} for this celtex)")
-            continue
-        if version_attr.Get() > node_type.version:
-            problems.append(f"{prim_path}.{VERSION_ATTR}: the shot needs {type_name} v{version_attr.Get()}, "
-                            f"this celtex has v{node_type.version}; install a newer celtex")
-            continue
-        typed[prim_path] = node_type
-    upgrade_problems, upgrades = apply_upgrades(stage, {p: nodes[p] for p in typed}, reg)
-    problems += upgrade_problems
+    upgrades, seen = [], set()
+    while True:  # an upgrade may add node prims (a node type split in two): find and upgrade them in turn
+        nodes, typed, node_problems = _typed_nodes(stage, reg)
+        new = {p: nodes[p] for p in typed if p not in seen}
+        if not new:
+            break
+        seen.update(new)
+        upgrade_problems, notes = apply_upgrades(stage, new, reg)
+        problems += upgrade_problems
+        upgrades += notes
+    problems += node_problems
 
     resolved: dict[str, Node] = {}
     for prim_path, node_type in typed.items():
@@ -300,6 +291,33 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
         raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
     order = _topological_order(resolved)
     return Shot(path, stage, frames, resolution, Path(cache_dir), {p: resolved[p] for p in order}, outputs, upgrades)
+
+
+def _typed_nodes(stage, reg) -> tuple[dict, dict[str, type[NodeType]], list[str]]:
+    """The node prims of ``stage`` (those with ``node:type``), the node type of each one of
+    known type that authors a version this celtex has, and the problems of the others."""
+    from .upgrade import VERSION_ATTR
+
+    problems = []
+    nodes = {str(p.GetPath()): p for p in stage.Traverse() if p.HasAttribute("node:type")}
+    typed: dict[str, type[NodeType]] = {}
+    for prim_path, prim in nodes.items():
+        type_name = prim.GetAttribute("node:type").Get()
+        node_type = reg.get(type_name)
+        if node_type is None:
+            problems.append(f"{prim_path}.node:type: unknown node type {type_name!r} (known: {', '.join(reg.names()) or 'none'})")
+            continue
+        version_attr = prim.GetAttribute(VERSION_ATTR)
+        if not version_attr or not version_attr.HasAuthoredValue():
+            problems.append(f"{prim_path}.{VERSION_ATTR}: missing; author the {type_name} version the node was "
+                            f"written for (uniform int {VERSION_ATTR} = {node_type.version} for this celtex)")
+            continue
+        if version_attr.Get() > node_type.version:
+            problems.append(f"{prim_path}.{VERSION_ATTR}: the shot needs {type_name} v{version_attr.Get()}, "
+                            f"this celtex has v{node_type.version}; install a newer celtex")
+            continue
+        typed[prim_path] = node_type
+    return nodes, typed, problems
 
 
 def _check_params(node: Node) -> list[str]:

@@ -52,47 +52,73 @@ def spec_version(spec) -> int | None:
 
 
 def apply_upgrades(stage, node_prims: dict, reg) -> tuple[list[str], list[UpgradeNote]]:
-    """Upgrade, in memory, every node prim whose opinions are older than its installed type.
+    """Upgrade, in memory, every node prim whose opinions are older than its installed type,
+    and the ``CeltexOutput`` opinions whose source is such a node (output upgrades).
 
     ``node_prims`` maps prim path to prim for nodes of known type with an authored version.
-    Returns the problems (an opinion newer than the installed type, an upgrade that raised)
-    and a note per upgraded node, those applied earlier in this process included.
+    An output opinion's version is the node's ``node:typeVersion`` its layer authors, or the
+    node's composed version. Returns the problems (an opinion newer than the installed type,
+    an upgrade that raised) and a note per upgraded node, those applied earlier in this
+    process included. An upgrade may add node prims (a node type split in two): the caller
+    finds them and upgrades them in turn.
     """
     from pxr import Sdf
 
     for layer in stage.GetUsedLayers():
         if not layer.dirty:  # read again from disk since, or saved: nothing of it is pending
             _PENDING.pop(layer.identifier, None)
+    # read everything composed before the first edit: an upgrade changes what composes
+    outputs_of: dict[str, list] = {}
+    for prim in stage.Traverse():
+        if prim.GetTypeName() == "CeltexOutput" and (rel := prim.GetRelationship("source")):
+            for target in rel.GetTargets():
+                outputs_of.setdefault(str(target.GetPrimPath()), []).append(prim)
+    strength = {layer.identifier: i for i, layer in enumerate(stage.GetLayerStack())}
+    work = []
+    for path, prim in node_prims.items():
+        node_type = reg.get(prim.GetAttribute("node:type").Get())
+        composed = prim.GetAttribute(VERSION_ATTR).Get()
+        outputs = [spec for out in outputs_of.get(path, ()) for spec in out.GetPrimStack()]
+        work.append((path, node_type, composed, list(prim.GetPrimStack()), outputs))
+
     problems: list[str] = []
     notes: list[UpgradeNote] = []
     with Sdf.ChangeBlock():
-        for path, prim in node_prims.items():
-            node_type = reg.get(prim.GetAttribute("node:type").Get())
-            composed, current = prim.GetAttribute(VERSION_ATTR).Get(), node_type.version
-            oldest, layers = current, []
-            for spec in prim.GetPrimStack():
+        for path, node_type, composed, specs, output_specs in work:
+            name, current, node = node_type.name, node_type.version, Sdf.Path(path)
+            steps = []  # (opinion, its version, the functions upgrading it, where it is, authors a version)
+            for spec in specs:
                 own = spec_version(spec)
                 version = own if own is not None else composed
                 where = f"{spec.layer.identifier}: {path}.{VERSION_ATTR}"
                 if version > current:
-                    problems.append(f"{where}: written for {node_type.name} v{version}, this celtex has "
-                                    f"v{current}; install a newer celtex")
-                    continue
-                if version == current:
-                    continue
+                    problems.append(f"{where}: written for {name} v{version}, this celtex has v{current}; "
+                                    "install a newer celtex")
+                elif version < current:
+                    steps.append((spec, version, reg.upgrades(name, version, current), where, own is not None))
+            for spec in output_specs:
+                node_spec = spec.layer.GetPrimAtPath(node)
+                own = spec_version(node_spec) if node_spec else None
+                version = own if own is not None else composed
+                functions = [lambda out, fn=fn: fn(out, node) for fn in reg.output_upgrades(name, version, current)]
+                if functions:  # an output opinion changes only where an output upgrade rewrites it
+                    steps.append((spec, version, functions, f"{spec.layer.identifier}: {spec.path} (source {path})", False))
+            oldest, layers = current, []
+            for spec, version, functions, where, authors_version in steps:
                 try:
-                    for upgrade in reg.upgrades(node_type.name, version, current):
+                    for upgrade in functions:
                         upgrade(spec)
                 except Exception as exc:  # a plugin's upgrade function: report it, never half-load
-                    problems.append(f"{where}: upgrading {node_type.name} v{version} -> v{current} failed: "
+                    problems.append(f"{where}: upgrading {name} v{version} -> v{current} failed: "
                                     f"{type(exc).__name__}: {exc}")
                     continue
-                if own is not None:
+                if authors_version:
                     spec.properties[VERSION_ATTR].default = current
                 oldest = min(oldest, version)
                 layers.append(spec.layer)
             if layers:
-                note = UpgradeNote(path, node_type.name, oldest, current,
+                layers.sort(key=lambda layer: strength.get(layer.identifier, len(strength)))
+                note = UpgradeNote(path, name, oldest, current,
                                    tuple(dict.fromkeys(layer.realPath or layer.identifier for layer in layers)))
                 notes.append(note)
                 for layer in layers:
@@ -132,3 +158,79 @@ def rename_input(spec, old: str, new: str) -> None:
     prop = spec.properties.get(f"inputs:{old}")
     if prop is not None:
         prop.name = f"inputs:{new}"
+
+
+def define_node(layer, path, type_name: str, version: int, usd_type: str):
+    """For upgrade functions: define a new node prim at ``path`` in ``layer`` (a node type
+    split in two: the new half beside the old), written for ``version`` of ``type_name``, the
+    form the upgrade writes; a later step of that type upgrades it in turn. Returns its
+    ``Sdf.PrimSpec``. A path the layer already holds is refused: nothing authored is replaced."""
+    from pxr import Sdf
+
+    path = Sdf.Path(path)
+    if layer.GetPrimAtPath(path):
+        raise ValueError(f"cannot add the {type_name} node {path}: the layer already has a prim there")
+    spec = Sdf.CreatePrimInLayer(layer, path)
+    spec.specifier, spec.typeName = Sdf.SpecifierDef, usd_type
+    Sdf.AttributeSpec(spec, "node:type", Sdf.ValueTypeNames.Token, Sdf.VariabilityUniform).default = type_name
+    Sdf.AttributeSpec(spec, VERSION_ATTR, Sdf.ValueTypeNames.Int, Sdf.VariabilityUniform).default = version
+    return spec
+
+
+def connect(spec, input_name: str, source) -> None:
+    """For upgrade functions: wire ``inputs:<input_name>`` of a node prim spec to ``source``
+    (an upstream ``outputs:*`` property path)."""
+    from pxr import Sdf
+
+    attr = spec.properties.get(f"inputs:{input_name}") or Sdf.AttributeSpec(
+        spec, f"inputs:{input_name}", Sdf.ValueTypeNames.Token)
+    attr.connectionPathList.explicitItems = [Sdf.Path(source)]
+
+
+def add_output(spec, name: str) -> None:
+    """For upgrade functions: declare ``outputs:<name>`` on a node prim spec."""
+    from pxr import Sdf
+
+    if f"outputs:{name}" not in spec.properties:
+        Sdf.AttributeSpec(spec, f"outputs:{name}", Sdf.ValueTypeNames.Token)
+
+
+def remove_property(spec, name: str) -> None:
+    """For upgrade functions: remove ``name`` (e.g. an output a version no longer has) from
+    one layer's opinion of a prim, where that layer authors it."""
+    prop = spec.properties.get(name)
+    if prop is not None:
+        spec.RemoveProperty(prop)
+
+
+def move_inputs(spec, names, to_path, type_name: str, version: int) -> None:
+    """For upgrade functions: move the ``inputs:<name>`` opinions ``spec``'s layer authors to
+    the node prim at ``to_path`` in the same layer (an ``over`` there, recording ``version``
+    of ``type_name`` where it creates one), values, time samples and connections with them:
+    parameters that moved to another node keep the artist's values."""
+    from pxr import Sdf
+
+    moving = [spec.properties[f"inputs:{n}"] for n in names if f"inputs:{n}" in spec.properties]
+    if not moving:
+        return
+    layer, to_path = spec.layer, Sdf.Path(to_path)
+    target = layer.GetPrimAtPath(to_path)
+    if not target:
+        target = Sdf.CreatePrimInLayer(layer, to_path)
+        Sdf.AttributeSpec(target, VERSION_ATTR, Sdf.ValueTypeNames.Int, Sdf.VariabilityUniform).default = version
+    for prop in moving:
+        if prop.name in target.properties:
+            raise ValueError(f"cannot move {spec.path}.{prop.name} to {to_path}: {type_name} there has it already")
+        if not Sdf.CopySpec(layer, prop.path, layer, to_path.AppendProperty(prop.name)):
+            raise ValueError(f"cannot copy {prop.path} to {to_path}")
+        spec.RemoveProperty(prop)
+
+
+def retarget(spec, relationship: str, old, new) -> None:
+    """For output upgrades: where one layer's opinion of ``relationship`` targets ``old``, it
+    targets ``new`` instead (a node output that moved)."""
+    from pxr import Sdf
+
+    rel = spec.relationships.get(relationship)
+    if rel is not None:
+        rel.targetPathList.ReplaceItemEdits(Sdf.Path(old), Sdf.Path(new))

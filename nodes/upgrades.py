@@ -1,0 +1,92 @@
+"""Upgrades of celtex's own node types: each rewrites what a shot authored for one version
+into the next version's form (:mod:`celtex.graph.upgrade`, as OpenTimelineIO's schema upgrade
+functions), so that a shot written by an older celtex renders as it did.
+
+A version step not listed here changed no authored opinion (contact_row v3, a filtered
+resize; v4, selector labels and fallible inputs): its number is all that changes. Each
+function writes the form of the version it upgrades to, frozen here: it never follows later
+edits of the node classes.
+"""
+
+from __future__ import annotations
+
+from celtex.graph.upgrade import (
+    add_output, connect, define_node, move_inputs, remove_property, retarget)
+
+
+def _preview_of(composite):
+    """The preview node split off a composite, named as the standard graph names it:
+    ``Composite`` -> ``Preview``, any other ``Name`` -> ``NamePreview``."""
+    return composite.GetParentPath().AppendChild("Preview" if composite.name == "Composite" else composite.name + "Preview")
+
+
+def _sheet_of(row):
+    """The contact_sheet node beside a contact row: ``ContactRow`` -> ``ContactSheet``, any
+    other ``Name`` -> ``NameSheet``."""
+    return row.GetParentPath().AppendChild("ContactSheet" if row.name == "ContactRow" else row.name + "Sheet")
+
+
+def composite_1_to_2(spec) -> None:
+    """composite v1 -> v2: the 8-bit preview left the composite for a preview node of its own
+    (PreviewNode), so a preview parameter no longer re-keys the scene-linear frame. A layer
+    that defines the composite defines the preview node beside it, fed the frame; the display
+    and view a layer authors on the composite move to the preview node there."""
+    from pxr import Sdf
+
+    preview = _preview_of(spec.path)
+    if spec.specifier == Sdf.SpecifierDef:
+        node = define_node(spec.layer, preview, "preview", 1, "CeltexPreview")
+        connect(node, "image", spec.path.AppendProperty("outputs:frame"))
+        add_output(node, "preview")
+    remove_property(spec, "outputs:preview")
+    move_inputs(spec, ("display", "view"), preview, "preview", 1)
+
+
+def composite_outputs_1_to_2(output, composite) -> None:
+    """composite v1 -> v2: a CeltexOutput of the composite's ``outputs:preview`` delivers the
+    preview node's instead."""
+    retarget(output, "source", composite.AppendProperty("outputs:preview"),
+             _preview_of(composite).AppendProperty("outputs:preview"))
+
+
+def contact_row_2_to_3(spec) -> None:
+    """contact_row v2 -> v3: the contact sheet is stacked by a contact_sheet node that runs
+    once per shot, no longer by the engine from a CeltexOutput's ``sheet``. A layer that
+    defines the contact row defines the contact_sheet node beside it, fed the rows, as the
+    standard graph does."""
+    from pxr import Sdf
+
+    if spec.specifier == Sdf.SpecifierDef:
+        node = define_node(spec.layer, _sheet_of(spec.path), "contact_sheet", 1, "CeltexContactSheet")
+        connect(node, "rows", spec.path.AppendProperty("outputs:row"))
+        add_output(node, "sheet")
+
+
+def contact_row_outputs_2_to_3(output, row) -> None:
+    """contact_row v2 -> v3: a CeltexOutput with a ``sheet`` becomes the output of the
+    contact_sheet node's sheet, written where ``sheet`` said (a string path, as outputs are
+    now). Its frame-numbered rows are no longer delivered, as in the standard form: they stay
+    in the cache, and the sheet is made from them."""
+    from pxr import Sdf
+
+    sheet = output.properties.get("sheet")
+    if sheet is None:
+        return
+    value = sheet.default if sheet.HasDefaultValue() else None
+    output.RemoveProperty(sheet)
+    if value is None:  # declared, never set: there was no sheet
+        return
+    remove_property(output, "path")
+    path = Sdf.AttributeSpec(output, "path", Sdf.ValueTypeNames.String, Sdf.VariabilityUniform)
+    path.default = value.path if isinstance(value, Sdf.AssetPath) else str(value)
+    source = output.relationships.get("source") or Sdf.RelationshipSpec(output, "source", False)
+    source.targetPathList.ClearEditsAndMakeExplicit()
+    source.targetPathList.explicitItems = [_sheet_of(row).AppendProperty("outputs:sheet")]
+
+
+def register(registry) -> None:
+    """Register the upgrades of celtex's node types (called from :func:`celtex.nodes.register`)."""
+    registry.register_upgrade("composite", 1, composite_1_to_2)
+    registry.register_output_upgrade("composite", 1, composite_outputs_1_to_2)
+    registry.register_upgrade("contact_row", 2, contact_row_2_to_3)
+    registry.register_output_upgrade("contact_row", 2, contact_row_outputs_2_to_3)
