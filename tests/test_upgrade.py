@@ -2,7 +2,9 @@
 
 tests/data/shot_celtex_0_1 is a shot as celtex 0.1 wrote it (``celtex new``'s layers, the
 standard graph frozen at that release's node type versions, a warp parameter set by hand).
-It is never edited: every later celtex must load it, upgrading what changed. A simulated
+It is never edited: every later celtex must load it, upgrading what changed (composite v2
+split its preview into a node of its own, contact_row v3 left the contact sheet to a
+contact_sheet node; nodes/upgrades.py). A simulated
 version bump (warp v2 renames its parameter ``f`` to ``falloff``, with an upgrade function
 registered for v1) shows the upgrade applied in memory with a note, and ``celtex upgrade``
 writing it into the layers that hold the opinions, never the artist's markers layer.
@@ -18,19 +20,39 @@ from toy_shot import write_toy_shot
 
 from celtex.graph.cli import main
 from celtex.graph.registry import registry
-from celtex.graph.shot import load_shot
+from celtex.graph.shot import Wire, load_shot
 from celtex.graph.upgrade import rename_input
+from celtex.nodes.composite import PreviewNode
+from celtex.nodes.contact_sheet import ContactSheetNode
 from celtex.nodes.warp import WarpNode
 
 FIXTURE = Path(__file__).resolve().parent / "data" / "shot_celtex_0_1"
 GRAPH_NODES = {f"/Graph/{n}" for n in ("Scan", "UvRender", "Silhouette", "FitModel", "Ghostbust", "Trace",
                                        "FitDrawing", "Warp", "Render", "Composite", "ContactRow")}
+#: Nodes the upgrades add: composite v2's preview node, and the contact_sheet node that took over
+#: CeltexOutput.sheet (contact_row v3).
+ADDED_NODES = {"/Graph/Preview", "/Graph/ContactSheet"}
+#: The upgrades of celtex's own node types the 0.1 shot needs (nodes/upgrades.py).
+NOTES = ["/Graph/Composite (composite) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into "
+         "shot.usda, graph.usda",
+         "/Graph/ContactRow (contact_row) v2 -> v4 upgraded in memory; run `celtex upgrade` to write it into "
+         "shot.usda, graph.usda"]
 
 
 def test_a_shot_written_by_celtex_0_1_loads_with_this_celtex():
     shot = load_shot(FIXTURE / "shot.usda")
-    assert set(shot.nodes) == GRAPH_NODES
+    assert set(shot.nodes) == GRAPH_NODES | ADDED_NODES
     assert [o.name for o in shot.outputs] == ["Frame", "Preview", "ContactSheet"]
+    assert [str(n) for n in shot.upgrades] == NOTES
+    assert shot.nodes["/Graph/Preview"].type is PreviewNode
+    assert shot.nodes["/Graph/Preview"].wires == {"image": [Wire("/Graph/Composite", "frame")]}
+    assert shot.nodes["/Graph/ContactSheet"].type is ContactSheetNode
+    assert shot.nodes["/Graph/ContactSheet"].wires == {"rows": [Wire("/Graph/ContactRow", "row")]}
+    render = FIXTURE / "render"
+    assert [(o.node, o.output, o.path) for o in shot.outputs] == [
+        ("/Graph/Composite", "frame", str(render / "frame.####.exr")),  # an asset path, as 0.1 wrote it, still reads
+        ("/Graph/Preview", "preview", str(render / "frame.####.png")),
+        ("/Graph/ContactSheet", "sheet", str(render / "contact_sheet.png"))]  # the sheet; the rows stay in the cache
 
 
 class WarpV2(WarpNode):
@@ -64,7 +86,8 @@ def test_a_version_bump_upgrades_in_memory_and_celtex_upgrade_writes_it(tmp_path
     assert warp.type is WarpV2
     assert shot.param_value(warp, WarpV2.param("falloff"), 1) == 3.0  # the shot's own value, under v2's name
     assert [str(n) for n in shot.upgrades] == [
-        "/Graph/Warp (warp) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into shot.usda, graph.usda"]
+        "/Graph/Warp (warp) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into shot.usda, graph.usda",
+        *NOTES]
     del shot, warp
     assert _layers(folder) == before  # loading writes nothing
 
@@ -115,3 +138,107 @@ def test_an_upgrade_function_that_fails_is_an_invalid_shot_naming_the_layer(tmp_
     assert main(["render", str(shot), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert f"{shot.parent / 'graph.usda'}: /Graph/Scale.node:typeVersion: upgrading toy_scale v1 -> v2 failed: KeyError" in err
+
+
+SAMPLE_SHOTS = Path(__file__).resolve().parent.parent / "sample_shots"
+
+
+@pytest.mark.parametrize("shot", ["ball", "carpet", "fish"])
+def test_the_sample_shots_and_the_standard_graph_are_written_for_this_celtex(shot):
+    assert load_shot(SAMPLE_SHOTS / shot / "shot.usda").upgrades == []
+
+
+def _copy_fixture(tmp_path) -> Path:
+    folder = tmp_path / "shot"
+    shutil.copytree(FIXTURE, folder)
+    return folder / "shot.usda"
+
+
+def test_celtex_upgrade_writes_the_standard_form_which_loads_without_a_note(tmp_path, capsys):
+    from pxr import Sdf
+
+    shot_layer = _copy_fixture(tmp_path)
+    assert main(["upgrade", str(shot_layer)]) == 0
+    graph = Sdf.Layer.OpenAsAnonymous(str(shot_layer.parent / "graph.usda"))
+    preview, sheet = graph.GetPrimAtPath("/Graph/Preview"), graph.GetPrimAtPath("/Graph/ContactSheet")
+    assert (preview.specifier, preview.typeName, sheet.typeName) == (Sdf.SpecifierDef, "CeltexPreview", "CeltexContactSheet")
+    assert "outputs:preview" not in graph.GetPrimAtPath("/Graph/Composite").properties
+    shot_spec = Sdf.Layer.OpenAsAnonymous(str(shot_layer))
+    output = shot_spec.GetPrimAtPath("/Shot/ContactSheet")
+    assert "sheet" not in output.properties
+    assert output.properties["path"].typeName == Sdf.ValueTypeNames.String
+    assert output.properties["path"].default == "render/contact_sheet.png"
+    reloaded = load_shot(shot_layer)
+    assert reloaded.upgrades == []
+    assert set(reloaded.nodes) == GRAPH_NODES | ADDED_NODES
+
+
+def test_display_and_view_authored_on_a_v1_composite_move_to_its_preview_node(tmp_path):
+    shot_layer = _copy_fixture(tmp_path)
+    _author(shot_layer, {"/Graph/Composite": {"inputs:view": ("String", "Un-tone-mapped")}})  # the copy's shot layer
+    shot = load_shot(shot_layer)
+    preview = shot.nodes["/Graph/Preview"]
+    assert shot.param_value(preview, PreviewNode.param("view"), 1) == "Un-tone-mapped"
+    assert not shot.nodes["/Graph/Composite"].prim.GetAttribute("inputs:view")
+    assert [str(n) for n in shot.upgrades] == NOTES
+
+
+def _author(layer_path: Path, opinions: dict) -> None:
+    """Author ``{prim: {attribute: (value type, value or {time: value})}}`` as overs in a layer."""
+    from pxr import Sdf
+
+    layer = Sdf.Layer.FindOrOpen(str(layer_path))
+    for prim_path, attributes in opinions.items():
+        prim = Sdf.CreatePrimInLayer(layer, prim_path)
+        for name, (value_type, value) in attributes.items():
+            attr = Sdf.AttributeSpec(prim, name, getattr(Sdf.ValueTypeNames, value_type))
+            if isinstance(value, dict):
+                for time, sample in value.items():
+                    layer.SetTimeSample(attr.path, time, sample)
+            else:
+                attr.default = value
+    layer.Save()
+
+
+def _write_png(path: Path, pixels) -> None:
+    import OpenImageIO as oiio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    out = oiio.ImageOutput.create(str(path))
+    out.open(str(path), oiio.ImageSpec(pixels.shape[1], pixels.shape[0], pixels.shape[2], "uint8"))
+    out.write_image(pixels)
+    out.close()
+
+
+def test_the_upgraded_0_1_shot_renders_its_preview_frames_and_contact_sheet(tmp_path, capsys):
+    """The fixture names art and a texture it does not hold, and pairs its outline with a
+    silhouette its flat quad does not have (its edges are the surface's borders): the copy gets
+    a square drawn around the quad and a pair of its left edge with the model's u = 0 border."""
+    import numpy as np
+
+    shot_layer = _copy_fixture(tmp_path)
+    folder = shot_layer.parent
+    drawing = np.full((48, 64, 3), 255, np.uint8)
+    drawing[12:14, 20:45] = drawing[35:37, 20:45] = drawing[12:37, 20:22] = drawing[12:37, 43:45] = 0
+    for frame in (1, 2):
+        _write_png(folder / "art" / f"{frame:04d}.png", drawing)
+    texture = np.zeros((32, 32, 3), np.uint8)
+    texture[::2, ::2] = 255
+    _write_png(folder / "texture.png", texture)
+    _author(shot_layer, {"/Markers/Strokes/outline": {"wrap": ("Token", "nonperiodic"), "curveVertexCounts": ("IntArray", [2]),
+                                                      "points": ("Point3fArray", {1: [(21, 13, 0), (21, 36, 0)]})},
+                         "/Markers/Pairs/outline": {"celtex:model": ("String", "border:u0")}})
+    capsys.readouterr()
+    assert main(["render", str(shot_layer), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    for note in NOTES:
+        assert f"note: {note}" in out
+    render = folder / "render"
+    assert sorted(p.name for p in render.iterdir()) == [
+        "contact_sheet.png", "frame.0001.exr", "frame.0001.png", "frame.0002.exr", "frame.0002.png"]
+    from celtex.nodes.imageio import read_image
+
+    preview = read_image(render / "frame.0001.png").pixels
+    sheet = read_image(render / "contact_sheet.png").pixels
+    assert preview.shape[:2] == (48, 64)
+    assert sheet.shape[:2] == (2 * 48, 4 * 64 + 3 * 4)  # two rows of four full-size panels, 4-pixel gaps
