@@ -9,6 +9,13 @@ opinion of the prim, in memory: the shot renders as the installed celtex means i
 render summary says so. ``celtex upgrade SHOT`` writes the same edits into the layers that
 hold those opinions (keeping a backup of each) and into no other layer.
 
+Where a version changed what a node delivers (an output renamed, or moved to a node split
+off), an output upgrade per (node type, from-version)
+(:meth:`~celtex.graph.registry.Registry.register_output_upgrade`) rewrites one layer's
+opinion of each ``CeltexOutput`` whose source is such a node. An upgrade function reaches
+the whole layer through ``spec.layer``; the helpers below define a node split off beside the
+old one and move parameters to it.
+
 The version of one layer's opinion is the ``node:typeVersion`` that layer authors or, where it
 authors none (an ``over`` that sets a parameter), the prim's composed version. ``celtex new``
 writes the version into the overs of the shot layer, so the shot's own overrides are upgraded
