@@ -138,7 +138,12 @@ def apply_upgrades(stage, node_prims: dict, reg) -> tuple[list[str], list[Upgrad
 def write_upgrades(shot) -> list[tuple[Path, Path]]:
     """Save the layers of ``shot`` that hold opinions upgraded in memory, each after copying
     it to a backup beside it (``shot.usda.bak``, then ``.bak.1`` …). Returns (layer, backup)
-    per layer written."""
+    per layer written. The layers celtex and its plugins ship (found on the registry's search
+    paths, such as ``@celtex/standard_graph.usda@``) are never written: they belong to the
+    installed package, which keeps them at its own versions."""
+    from .registry import registry
+
+    shipped = [Path(p).resolve() for p in registry().search_paths]
     written = []
     for layer in shot.stage.GetUsedLayers():
         if layer.identifier not in _PENDING or not layer.dirty:
@@ -146,6 +151,8 @@ def write_upgrades(shot) -> list[tuple[Path, Path]]:
         if not layer.realPath:
             raise OSError(f"cannot write the upgrade of {layer.identifier}: it is not a file")
         path = Path(layer.realPath)
+        if any(path.resolve().is_relative_to(root) for root in shipped):
+            continue
         backup = path.with_name(path.name + ".bak")
         n = 0
         while backup.exists():
