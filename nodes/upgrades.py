@@ -3,7 +3,8 @@ into the next version's form (:mod:`celtex.graph.upgrade`, as OpenTimelineIO's s
 functions), so that a shot written by an older celtex renders as it did.
 
 A version step not listed here changed no authored opinion (contact_row v3, a filtered
-resize; v4, selector labels and fallible inputs): its number is all that changes. Each
+resize; v4, selector labels and fallible inputs; silhouette v3, poles on the outline): its
+number is all that changes. Each
 function writes the form of the version it upgrades to, frozen here: it never follows later
 edits of the node classes.
 """
@@ -84,8 +85,23 @@ def contact_row_outputs_2_to_3(output, row) -> None:
     source.targetPathList.explicitItems = [_sheet_of(row).AppendProperty("outputs:sheet")]
 
 
+def scan_1_to_2(spec) -> None:
+    """scan v1 -> v2: the levels became automatic (measured on the scan, after a flat field
+    takes out the paper's light). A layer that set ``black_point`` or ``white_point`` chose its
+    levels by hand: it keeps them (``levels = "manual"``) and, as v1 had none, no flat field."""
+    from pxr import Sdf
+
+    if not any(f"inputs:{name}" in spec.properties for name in ("black_point", "white_point")):
+        return
+    for name, type_name, value in (("levels", Sdf.ValueTypeNames.Token, "manual"),
+                                   ("flat_field", Sdf.ValueTypeNames.Bool, False)):
+        if f"inputs:{name}" not in spec.properties:
+            Sdf.AttributeSpec(spec, f"inputs:{name}", type_name).default = value
+
+
 def register(registry) -> None:
     """Register the upgrades of celtex's node types (called from :func:`celtex.nodes.register`)."""
+    registry.register_upgrade("scan", 1, scan_1_to_2)
     registry.register_upgrade("composite", 1, composite_1_to_2)
     registry.register_output_upgrade("composite", 1, composite_outputs_1_to_2)
     registry.register_upgrade("contact_row", 2, contact_row_2_to_3)

@@ -33,7 +33,11 @@ GRAPH_NODES = {f"/Graph/{n}" for n in ("Scan", "UvRender", "Silhouette", "FitMod
 #: CeltexOutput.sheet (contact_row v3).
 ADDED_NODES = {"/Graph/Preview", "/Graph/ContactSheet"}
 #: The upgrades of celtex's own node types the 0.1 shot needs (nodes/upgrades.py).
-NOTES = ["/Graph/Composite (composite) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into "
+NOTES = ["/Graph/Scan (scan) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into "
+         "shot.usda, graph.usda",
+         "/Graph/Silhouette (silhouette) v2 -> v3 upgraded in memory; run `celtex upgrade` to write it into "
+         "graph.usda",
+         "/Graph/Composite (composite) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into "
          "shot.usda, graph.usda",
          "/Graph/ContactRow (contact_row) v2 -> v4 upgraded in memory; run `celtex upgrade` to write it into "
          "shot.usda, graph.usda"]
@@ -48,11 +52,11 @@ def test_a_shot_written_by_celtex_0_1_loads_with_this_celtex():
     assert shot.nodes["/Graph/Preview"].wires == {"image": [Wire("/Graph/Composite", "frame")]}
     assert shot.nodes["/Graph/ContactSheet"].type is ContactSheetNode
     assert shot.nodes["/Graph/ContactSheet"].wires == {"rows": [Wire("/Graph/ContactRow", "row")]}
-    render = FIXTURE / "render"
-    assert [(o.node, o.output, o.path) for o in shot.outputs] == [
-        ("/Graph/Composite", "frame", str(render / "frame.####.exr")),  # an asset path, as 0.1 wrote it, still reads
-        ("/Graph/Preview", "preview", str(render / "frame.####.png")),
-        ("/Graph/ContactSheet", "sheet", str(render / "contact_sheet.png"))]  # the sheet; the rows stay in the cache
+    assert [(o.node, o.output, o.path) for o in shot.outputs] == [  # relative to the output root
+        ("/Graph/Composite", "frame", "render/frame.####.exr"),  # an asset path, as 0.1 wrote it, still reads
+        ("/Graph/Preview", "preview", "render/frame.####.png"),
+        ("/Graph/ContactSheet", "sheet", "render/contact_sheet.png")]  # the sheet; the rows stay in the cache
+    assert shot.output_path(shot.outputs[0], 3) == FIXTURE / "render" / "frame.0003.exr"
 
 
 class WarpV2(WarpNode):
@@ -85,9 +89,10 @@ def test_a_version_bump_upgrades_in_memory_and_celtex_upgrade_writes_it(tmp_path
     warp = shot.nodes["/Graph/Warp"]
     assert warp.type is WarpV2
     assert shot.param_value(warp, WarpV2.param("falloff"), 1) == 3.0  # the shot's own value, under v2's name
-    assert [str(n) for n in shot.upgrades] == [
+    assert [str(n) for n in shot.upgrades] == [  # in graph order: the scan and silhouette, the warp, the rest
+        *NOTES[:2],
         "/Graph/Warp (warp) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into shot.usda, graph.usda",
-        *NOTES]
+        *NOTES[2:]]
     del shot, warp
     assert _layers(folder) == before  # loading writes nothing
 
@@ -242,3 +247,19 @@ def test_the_upgraded_0_1_shot_renders_its_preview_frames_and_contact_sheet(tmp_
     sheet = read_image(render / "contact_sheet.png").pixels
     assert preview.shape[:2] == (48, 64)
     assert sheet.shape[:2] == (2 * 48, 4 * 64 + 3 * 4)  # two rows of four full-size panels, 4-pixel gaps
+
+
+@pytest.mark.parametrize("authored, levels, flat_field", [("", "auto", True),
+                                                          ("float inputs:white_point = 0.8", "manual", False)])
+def test_a_v1_scan_keeps_levels_it_chose_by_hand_and_takes_the_measured_ones_otherwise(tmp_path, authored, levels, flat_field):
+    folder = tmp_path / "shot"
+    shutil.copytree(FIXTURE, folder)
+    graph = folder / "graph.usda"
+    graph.write_text(graph.read_text().replace('''        uniform int node:typeVersion = 1
+        token outputs:ink''', f'''        uniform int node:typeVersion = 1
+        {authored}
+        token outputs:ink''', 1))
+    shot = load_shot(folder / "shot.usda")
+    scan = shot.nodes["/Graph/Scan"]
+    assert shot.param_value(scan, scan.type.param("levels"), 1) == levels
+    assert shot.param_value(scan, scan.type.param("flat_field"), 1) is flat_field
