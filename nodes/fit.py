@@ -27,14 +27,24 @@ Details that make the fit hold on pixel data:
   that zig-zag with the staircase), and the count must also hold *them* to the image curve:
   the surface point st(t) must lie where xy(t) is. Near a sphere's pole, where u turns
   fast along the limb, that takes several times the control points the image curve needs.
+* A local kink never fails a whole marker. Where even the search's largest count leaves
+  data points beyond ``max_error`` — an out-and-back spike of a few pixels, a corner too
+  sharp for any smooth curve — those points (and a knot span round them) are left out and
+  the rest is fitted again; each such place is returned as a :class:`Kink` (where it is,
+  how far the curve passes from the data there), for the node to report. Only when such
+  places would cover more than :data:`MAX_KINK_FRACTION` of the data is it a failure.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.ndimage import gaussian_filter1d, uniform_filter1d
+from scipy.sparse.linalg import spsolve
+from scipy.spatial import cKDTree
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
@@ -57,12 +67,52 @@ COMPANION_ERROR_FRACTION = 0.15
 #: Gaussian sigma, in chain points, of the smoothing of a chain's st and P before fitting.
 COMPANION_SMOOTHING = 2.0
 
+#: A fit may leave out kinks covering at most this share of its data points.
+MAX_KINK_FRACTION = 0.1
+
 _SMOOTHING_WINDOW = 5
 _REGULARIZATION = 1e-6
+_KINK_ROUNDS = 4
 
 
 class FitError(ValueError):
-    """The data cannot be fitted: too few distinct points, non-finite values, zero length."""
+    """The data cannot be fitted: too few distinct points, non-finite values, zero length, or
+    too rough along too much of it. ``where`` is the image position (x, y) the failure is
+    worst at, where there is one."""
+
+    def __init__(self, message: str, where: tuple[float, float] | None = None):
+        super().__init__(message)
+        self.where = where
+
+
+@dataclass(frozen=True)
+class Kink:
+    """A place where a fit left data points out: a kink no smooth curve follows within the bound.
+
+    Attributes
+    ----------
+    where : image position (x, y) of the left-out data point farthest from the curve.
+    deviation : its distance (px) from the fitted curve.
+    points : (first, last) indices of the left-out data points, inclusive, in the order given
+        (for a closed curve ``first > last`` when the run wraps round the start).
+    """
+
+    where: tuple[float, float]
+    deviation: float
+    points: tuple[int, int]
+
+    def describe(self, max_error: float) -> str:
+        """In a user's words, e.g. for a log line after the stroke's name."""
+        x, y = self.where
+        return (f"a kink near x={x:.0f}, y={y:.0f} is smoothed over: the curve passes {self.deviation:.1f} px "
+                f"from the line there (max_error {max_error:g} px holds everywhere else)")
+
+
+class _Unmet(Exception):
+    """Internal: the search reached its largest count without meeting the bounds."""
+
+    def __init__(self, fit: "SplineFit", n_ctrl: int):
+        self.fit, self.n_ctrl = fit, n_ctrl
 
 
 @dataclass(frozen=True)
@@ -73,11 +123,12 @@ class SplineFit:
     ----------
     ctrl : (K, 2) control points of the image curve.
     companions : the (K, D) control values of each companion, in the order given.
-    t : (N,) the data points' (corrected) parameters.
-    max_error, rms_error : deviation (pixels) of the data from the curve at ``t``.
+    t : the (corrected) parameters of the data points fitted (all but those of ``kinks``).
+    max_error, rms_error : deviation (pixels) of the fitted data points from the curve at ``t``.
     companion_errors : per companion, its RMS change along the curve (pixels) when refitted
         with twice the control points: what this count fails to represent.
     closed : whether the spline is periodic.
+    kinks : the places where data points were left out (:class:`Kink`); none for most data.
     """
 
     ctrl: np.ndarray
@@ -87,6 +138,7 @@ class SplineFit:
     rms_error: float
     companion_errors: tuple[float, ...]
     closed: bool
+    kinks: tuple[Kink, ...] = ()
 
 
 def _prepare(points, closed: bool) -> np.ndarray:
@@ -113,26 +165,34 @@ def _initial_parameters(pts: np.ndarray, closed: bool) -> np.ndarray:
         return bspline.chord_length_parameters(pts, closed=closed)
 
 
-def _second_differences(n_ctrl: int, closed: bool) -> np.ndarray:
-    eye = np.eye(n_ctrl)
+def _second_differences(n_ctrl: int, closed: bool) -> sp.csr_array:
+    eye = sp.identity(n_ctrl, format="csr")
     if closed:
-        return np.roll(eye, -1, axis=1) - 2 * eye + np.roll(eye, 1, axis=1)
-    return eye[2:] - 2 * eye[1:-1] + eye[:-2]
+        shift = sp.csr_array((np.ones(n_ctrl), (np.arange(n_ctrl), (np.arange(n_ctrl) + 1) % n_ctrl)),
+                             shape=(n_ctrl, n_ctrl))
+        return sp.csr_array(shift - 2 * eye + shift.T)
+    return sp.csr_array(eye[2:] - 2 * eye[1:-1] + eye[:-2])
 
 
 def _solve(design, targets: np.ndarray, fixed: dict[int, np.ndarray], closed: bool) -> np.ndarray:
-    """Control values (K, D) minimising |B c - targets|^2 + small * |D2 c|^2, with ``fixed`` rows held."""
+    """Control values (K, D) minimising |B c - targets|^2 + small * |D2 c|^2, with ``fixed`` rows held.
+
+    The normal matrix is banded (cyclically, when closed): a sparse solve keeps a search up
+    to hundreds of control points cheap.
+    """
     n_rows, n_ctrl = design.shape
     d2 = _second_differences(n_ctrl, closed)
-    gram = (design.T @ design).toarray() + _REGULARIZATION * max(n_rows / n_ctrl, 1.0) * (d2.T @ d2)
+    gram = sp.csc_array(design.T @ design + _REGULARIZATION * max(n_rows / n_ctrl, 1.0) * (d2.T @ d2))
     rhs = np.asarray(design.T @ targets)
     ctrl = np.zeros((n_ctrl, targets.shape[1]))
     free = np.ones(n_ctrl, dtype=bool)
     for index, value in fixed.items():
         ctrl[index] = value
         free[index] = False
-    rhs_free = rhs[free] - gram[np.ix_(free, ~free)] @ ctrl[~free]
-    ctrl[free] = np.linalg.solve(gram[np.ix_(free, free)], rhs_free)
+    free_ix, held_ix = np.nonzero(free)[0], np.nonzero(~free)[0]
+    rhs_free = rhs[free_ix] - (gram[free_ix][:, held_ix] @ ctrl[held_ix] if len(held_ix) else 0.0)
+    solved = spsolve(sp.csc_array(gram[free_ix][:, free_ix]), rhs_free)
+    ctrl[free_ix] = np.asarray(solved).reshape(len(free_ix), -1)
     return ctrl
 
 
@@ -230,6 +290,7 @@ def fit_points(
     companions=(),
     companion_wraps=None,
     max_control_points: int | None = None,
+    relax_kinks: bool = True,
 ) -> SplineFit:
     """Fit a uniform cubic B-spline to an (N, 2) pixel chain with as few control points as possible.
 
@@ -242,6 +303,11 @@ def fit_points(
     curve holds but a companion's error stops falling (by 10 %) as the count grows, the
     companion has reached the noise of its pixel samples, and the previous count is taken.
 
+    Where even ``max_control_points`` leave data points beyond ``max_error`` (a kink: an
+    out-and-back spike, a corner too sharp for a smooth curve), those points and a knot span
+    either side are left out and the rest is fitted again, up to a few rounds; the places
+    are :attr:`SplineFit.kinks`. The relaxation is local: every other point still holds.
+
     Parameters
     ----------
     points : (N, 2) image-space points in walking order (a closed chain without its first
@@ -252,15 +318,53 @@ def fit_points(
     companion_wraps : for a closed fit, per companion the (D,) growth over one loop (the
         winding of a lifted periodic parameter), or None for none.
     max_control_points : the search limit (default: half the number of points, at least
-        the minimum); :class:`FitError` if even that many cannot meet the bounds.
+        the minimum).
+    relax_kinks : leave kinks out as above; False: :class:`FitError` instead.
+
+    Raises
+    ------
+    FitError
+        Bad data, or bounds that cannot be met: kinks over more than
+        :data:`MAX_KINK_FRACTION` of the points, or companions that no count holds.
     """
     if not max_error > 0:
         raise ValueError(f"max_error must be a positive number of pixels, got {max_error}")
     pts, comps = _prepare_all(points, closed, companions)
     wraps = list(companion_wraps) if companion_wraps is not None else [None] * len(comps)
+    left_out = np.zeros(len(pts), dtype=bool)
+    for _ in range(_KINK_ROUNDS + 1):
+        kept = np.nonzero(~left_out)[0]
+        k_max = max(bspline.min_control_points(closed=closed), max_control_points or len(kept) // 2)
+        try:
+            fit = _search(pts[kept], [c[kept] for c in comps], wraps, closed, max_error, k_max)
+        except _Unmet as miss:
+            unmet = miss
+            over = _beyond(unmet.fit, pts[kept], closed, max_error)
+            if not relax_kinks or not over.any():
+                raise _unmet_error(unmet, pts[kept], closed, max_error) from None
+            span = max(2, int(np.ceil(len(kept) / unmet.n_ctrl)))
+            widened = _widen(over, span, closed)
+            left_out[kept[widened]] = True
+            if left_out.sum() > MAX_KINK_FRACTION * len(pts) or len(pts) - left_out.sum() < 4:
+                where = _worst_place(unmet.fit, pts[kept], closed)
+                raise FitError(
+                    f"cannot fit a curve within {max_error:g} px: it stays up to "
+                    f"{unmet.fit.max_error:.1f} px away along more than {MAX_KINK_FRACTION:.0%} of them, e.g. near "
+                    f"x={where[0]:.0f}, y={where[1]:.0f} (too rough to fit; raise max_error)", where) from None
+            continue
+        if not left_out.any():
+            return fit
+        return replace(fit, kinks=_kinks(fit, pts, left_out, closed))
+    where = _worst_place(unmet.fit, pts[kept], closed)
+    raise FitError(f"cannot fit a curve within {max_error:g} px even leaving out the kinks "
+                   f"found in {_KINK_ROUNDS} rounds, e.g. near x={where[0]:.0f}, y={where[1]:.0f}; raise max_error",
+                   where)
+
+
+def _search(pts, comps, wraps, closed, max_error, k_max) -> SplineFit:
+    """The fewest control points meeting the bounds (see :func:`fit_points`), or :class:`_Unmet`."""
     t0 = _initial_parameters(pts, closed)
     k_min = bspline.min_control_points(closed=closed)
-    k_max = max(k_min, max_control_points or len(pts) // 2)
     results: dict[int, SplineFit] = {}
     def meets(k: int) -> bool:
         if k not in results:
@@ -283,11 +387,7 @@ def fit_points(
             low = max((c for c in results if c < k), default=k_min - 1)
             break
         if k >= k_max:
-            raise FitError(
-                f"cannot fit {len(pts)} points within {max_error} px with up to {k_max} control points "
-                f"(largest deviation {fit.max_error:.3g} px, companions along the curve "
-                f"{[round(e, 3) for e in fit.companion_errors]} px rms)"
-            )
+            raise _Unmet(fit, k)
         low, k = k, min(k_max, max(k + 1, int(np.ceil(k * 1.5))))
     high = k
     while high - low > 1:
@@ -297,6 +397,61 @@ def fit_points(
         else:
             low = mid
     return results[high]
+
+
+def _residuals(fit: SplineFit, pts: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(pts - bspline.evaluate(fit.ctrl, fit.t, closed=fit.closed), axis=1)
+
+
+def _beyond(fit: SplineFit, pts: np.ndarray, closed: bool, max_error: float) -> np.ndarray:
+    return _residuals(fit, pts) > max_error
+
+
+def _widen(mask: np.ndarray, span: int, closed: bool) -> np.ndarray:
+    """``mask`` grown by ``span`` points either way along the chain (round the loop when closed)."""
+    kernel = np.ones(2 * span + 1)
+    if closed:
+        padded = np.concatenate([mask[-span:], mask, mask[:span]]).astype(float)
+        return np.convolve(padded, kernel, mode="same")[span:span + len(mask)] > 0
+    return np.convolve(mask.astype(float), kernel, mode="same") > 0
+
+
+def _worst_place(fit: SplineFit, pts: np.ndarray, closed: bool) -> tuple[float, float]:
+    x, y = pts[int(np.argmax(_residuals(fit, pts)))]
+    return float(x), float(y)
+
+
+def _unmet_error(unmet: _Unmet, pts: np.ndarray, closed: bool, max_error: float) -> FitError:
+    """The search's failure in a user's words, with the place it is worst at."""
+    fit = unmet.fit
+    if fit.max_error > max_error:
+        where = _worst_place(fit, pts, closed)
+        return FitError(
+            f"cannot fit a curve within {max_error:g} px even with {unmet.n_ctrl} control points: "
+            f"it stays {fit.max_error:.2f} px away near x={where[0]:.0f}, y={where[1]:.0f}", where)
+    worst = int(np.argmax(fit.companion_errors))
+    name = ("surface coordinates (st)", "surface points (P)")[worst] if len(fit.companion_errors) == 2 else \
+        f"companion {worst}"
+    return FitError(
+        f"cannot fit the model's {name} along the marker with {unmet.n_ctrl} control points "
+        f"(they still move {fit.companion_errors[worst]:.2f} px along it, "
+        f"{COMPANION_ERROR_FRACTION * max_error:.2f} px allowed); raise max_error")
+
+
+def _kinks(fit: SplineFit, pts: np.ndarray, left_out: np.ndarray, closed: bool) -> tuple[Kink, ...]:
+    """The runs of left-out points, each with its worst point's distance from the curve."""
+    dense = bspline.evaluate(fit.ctrl, np.linspace(0.0, 1.0, max(2000, 8 * len(pts))), closed=closed)
+    distance = cKDTree(dense).query(pts)[0]
+    idx = np.nonzero(left_out)[0]
+    runs = np.split(idx, np.nonzero(np.diff(idx) > 1)[0] + 1)
+    if closed and len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == len(pts) - 1:
+        runs = [np.concatenate([runs[-1], runs[0]])] + runs[1:-1]
+    kinks = []
+    for run in runs:
+        worst = run[int(np.argmax(distance[run]))]
+        kinks.append(Kink(where=(float(pts[worst, 0]), float(pts[worst, 1])), deviation=float(distance[worst]),
+                          points=(int(run[0]), int(run[-1]))))
+    return tuple(kinks)
 
 
 def unwrap_periodic(st: np.ndarray, periodic: tuple[bool, bool], *, closed: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -346,6 +501,7 @@ def fit_chain(
     *,
     max_error: float = DEFAULT_MAX_ERROR,
     periodic: tuple[bool, bool] = (False, False),
+    on_kink: Callable[[Kink], None] | None = None,
 ) -> MarkerCurve:
     """Fit a silhouette/border chain (§4.1) as a model marker, with its ``st`` and ``P`` companions.
 
@@ -354,6 +510,7 @@ def fit_chain(
     The companions are first smoothed along the chain (a Gaussian of
     :data:`COMPANION_SMOOTHING` points): they are sampled at pixel centres that zig-zag
     with the staircase, and near a limb or a pole that jitter is large in parameter space.
+    ``on_kink`` is called with each :class:`Kink` the fit left out.
     """
     lifted, winding = unwrap_periodic(chain.st, periodic, closed=chain.closed)
     st = _smooth_along_chain(lifted, closed=chain.closed, winding=winding)
@@ -362,6 +519,7 @@ def fit_chain(
         chain.xy, closed=chain.closed, max_error=max_error,
         companions=(st, P), companion_wraps=(winding, None),
     )
+    _report(fit, on_kink)
     st_ctrl, p_ctrl = fit.companions
     return MarkerCurve(
         label=chain.label, closed=chain.closed, xy=fit.ctrl, st=st_ctrl, P=p_ctrl,
@@ -370,18 +528,27 @@ def fit_chain(
 
 
 def fit_trace(
-    points, *, closed: bool = False, max_error: float = DEFAULT_MAX_ERROR, label: str = DRAWING
+    points, *, closed: bool = False, max_error: float = DEFAULT_MAX_ERROR, label: str = DRAWING,
+    on_kink: Callable[[Kink], None] | None = None,
 ) -> MarkerCurve:
-    """Fit a traced pixel chain (N, 2) on the drawing (§4.4) as a drawing marker (no st/P)."""
+    """Fit a traced pixel chain (N, 2) on the drawing (§4.4) as a drawing marker (no st/P).
+    ``on_kink`` is called with each :class:`Kink` the fit left out."""
     fit = fit_points(points, closed=closed, max_error=max_error)
+    _report(fit, on_kink)
     return MarkerCurve(label=label, closed=closed, xy=fit.ctrl)
+
+
+def _report(fit: SplineFit, on_kink: Callable[[Kink], None] | None) -> None:
+    if on_kink is not None:
+        for kink in fit.kinks:
+            on_kink(kink)
 
 
 class FitNode(NodeType):
     """Chains of pixels become marker curves (§4.2): model chains and drawing traces alike."""
 
     name = "fit"
-    version = 1
+    version = 2  # 2: kinks left out and reported instead of failing the frame
     doc = "Fit silhouette/border chains or traced strokes with as few B-spline control points as max_error allows (§4.2)."
     inputs = (Input("chains", "usd", "silhouette chains (from silhouette) or traced strokes (from trace)"),)
     params = (
@@ -398,16 +565,29 @@ class FitNode(NodeType):
         markers = []
         if source.GetPrimAtPath(TRACES_ROOT):
             for name, (xy, closed) in read_traces(source).items():
+                subject = f"stroke {name!r}"
                 try:
-                    markers.append(fit_trace(xy, closed=closed, max_error=max_error, label=name))
-                except (FitError, ValueError) as exc:
-                    raise BadInput(f"cannot fit the trace of stroke {name!r}: {exc}", file=str(path)) from None
+                    markers.append(fit_trace(xy, closed=closed, max_error=max_error, label=name,
+                                             on_kink=lambda kink, s=subject: _warn_kink(ctx, s, kink, max_error)))
+                except FitError as exc:
+                    raise BadInput(f"cannot fit the trace of {subject}: {exc}", file=str(path)) from None
         else:
             periodic = read_periodic(source.GetPrimAtPath(CHAINS_ROOT))
             for chain in read_chains(source, CHAINS_ROOT):
                 if len(chain.xy) < min_points:
                     ctx.log(f"dropped a {chain.label} chain of {len(chain.xy)} points (min_points {min_points})")
                     continue
-                markers.append(fit_chain(chain, max_error=max_error, periodic=periodic))
+                x, y = chain.xy.mean(axis=0)
+                subject = f"the {chain.label} chain around x={x:.0f}, y={y:.0f}"
+                try:
+                    markers.append(fit_chain(chain, max_error=max_error, periodic=periodic,
+                                             on_kink=lambda kink, s=subject: _warn_kink(ctx, s, kink, max_error)))
+                except FitError as exc:
+                    raise BadInput(f"cannot fit {subject}: {exc}", file=str(path)) from None
         write_marker_layer(ctx.output("markers"), markers, periodic)
 
+
+def _warn_kink(ctx, subject: str, kink: Kink, max_error: float) -> None:
+    """Tell the user where a fit smoothed over a kink (DESIGN.md: shown with node, frame, place)."""
+    text = f"{subject}: {kink.describe(max_error)}"
+    ctx.log(text)  # with ctx.warn: ctx.warn(text, where=kink.where, subject=subject)
