@@ -6,15 +6,29 @@ Mortensen and Barrett's intelligent scissors [8, 16]. Here the artwork is the sc
 ink, not an intensity edge:
 
 1. :func:`scissors_cost` makes a cost image that is low along ink centrelines;
-2. each point of the rough stroke is snapped to the cheapest ink pixel near it (the "cursor
-   snap" of intelligent scissors);
-3. successive snapped points are joined by the minimum-cost 8-connected path
+2. the stroke is clipped to the image (:func:`clip_stroke`): a character cropped by the frame
+   has strokes that leave it, and the part inside is what can be traced;
+3. near each stroke point every separate line of ink within ``snap_radius`` is a candidate
+   (:func:`snap_candidates`): an artist's doubled line (a fender drawn twice, a sketchy
+   contour) offers two, a single line one;
+4. successive candidates are joined by the minimum-cost 8-connected path
    (``scipy.sparse.csgraph.dijkstra``) over a graph restricted to a band around the drawn
-   segment, so the work per segment stays bounded and the path cannot wander to other lines.
+   segment, so the work per segment stays bounded and the path cannot wander to other lines;
+5. one candidate per stroke point is chosen for the whole stroke at once, by dynamic
+   programming over the stroke (Viterbi): the cost of a choice is how far each chosen line
+   lies from its stroke point (:data:`SNAP_DISTANCE_COST` per px) plus how much blank paper
+   the paths between them cross (:data:`PAPER_CROSSING_COST` per px). Crossing from one line
+   of a doubled pair to the other costs the paper between them twice, so the trace follows
+   one line consistently, the one nearest the stroke overall (or, with ``prefer``, the outer
+   or the inner one), and never zig-zags across the paper between them;
+6. out-and-back spikes are cut from the chain (:func:`remove_spikes`): a stroke point on a
+   sharp corner, or on a line's overshoot past a corner, makes the path run a few pixels out
+   along the ink and back the same way, which no smooth curve can follow (§4.2).
 
 The result is a pixel chain at pixel centres, ordered from the stroke's start to its end, that
-the fit (§4.2) approximates with a B-spline. Where no ink is near, the stroke is kept as drawn
-and the segment is reported, so the log can tell the artist.
+the fit (§4.2) approximates with a B-spline. Where no ink is near, the stroke is kept as drawn;
+that stretch and any part outside the image are reported (:func:`trace_warnings`), so the
+artist is told where.
 """
 
 from __future__ import annotations
@@ -30,19 +44,45 @@ from celtex.graph.errors import BadInput
 from celtex.nodes.imageio import ImageReadError, read_image
 from celtex.nodes.node_io import new_layer_stage
 
-__all__ = ["TraceNode", "TraceResult", "define_stroke", "read_strokes", "read_traces", "scissors_cost",
-           "set_stroke_points", "trace_stroke"]
+__all__ = ["PREFERENCES", "TraceNode", "TraceResult", "clip_stroke", "define_stroke", "read_strokes", "read_traces",
+           "remove_spikes", "scissors_cost", "set_stroke_points", "snap_candidates", "trace_stroke",
+           "trace_warnings"]
 
 # The four "forward" neighbours of an 8-connected grid, (drow, dcol); the other four are
 # the same edges seen from the far end (the graph is undirected).
 _FORWARD = np.array([[0, 1], [1, -1], [1, 0], [1, 1]])
 
-# Cost per px of distance when snapping a stroke point: the centre of the nearest line wins
-# over a slightly cheaper line a few pixels farther away. A thick line's centre costs about
-# 0.6 less than a 2 px line's, so at 0.1 per px a point on a thin fin edge snapped onto a
-# thick outline 5 px away, and the trace hooked along it.
-_SNAP_DISTANCE_COST = 0.3
+#: Cost per px of distance between a stroke point and a candidate line (the nearest pixel of
+#: that line's ink): which line a stroke point means. Measured on the JoSTC line art
+#: (bench/bench_trace_lineart.py); see tests/test_trace_real_ink.py for the figures.
+SNAP_DISTANCE_COST = 0.3
 
+#: Cost per px of distance from the stroke point of where, on the chosen line, the path is
+#: anchored: the line's cheapest pixel near the point. The path is then re-routed round the
+#: anchor along the line's centre (:func:`_reroute_at_anchors`), so this only keeps the
+#: anchor near the point: a stroke point on a sharp corner anchors on the corner (0.1 let it
+#: slide 3 px into a 40-degree V, where the legs' ink merges; see tests/test_trace.py).
+ANCHOR_DISTANCE_COST = 0.3
+
+#: Cost per px of path off the ink (coverage below the ink threshold) between two chosen
+#: candidates, and per stretch of paper crossed: what switching between the lines of a
+#: doubled pair costs (twice: over and back).
+PAPER_CROSSING_COST = 2.0
+PAPER_STRETCH_COST = 10.0
+
+#: With ``prefer`` "outer" or "inner": cost per line between a candidate and the preferred
+#: side (the outermost line costs nothing, the next one in this much, ...).
+PREFER_LINE_COST = 5.0
+
+#: At most this many candidate lines per stroke point (the cheapest).
+MAX_CANDIDATES = 4
+
+#: ``prefer`` values: the line nearest the stroke, or of a doubled line the one on the outer
+#: or the inner side of the stroke (:func:`trace_stroke`).
+PREFERENCES = ("nearest", "outer", "inner")
+
+# Spikes longer than this (px, each way) are lines the stroke really runs along, not spikes.
+_MAX_SPIKE = 12
 
 @dataclass(frozen=True)
 class TraceResult:
@@ -53,21 +93,44 @@ class TraceResult:
     chain
         float64 ``(N, 2)`` image-space points ``(x, y)`` at pixel centres, 8-connected
         (successive points differ by at most one pixel in x and in y), from the stroke's
-        start to its end.
+        start to its end (a closed chain does not repeat its first point).
     snapped
         bool ``(N,)``: whether each chain point came from a segment snapped onto ink.
     unsnapped_segments
-        Indices ``i`` of the stroke's segments (from stroke point ``i`` to ``i + 1``) that
-        found no ink within the band and were kept as drawn.
+        Indices ``i`` of the stroke's segments (from stroke point ``i`` to ``i + 1``; for a
+        closed stroke ``M - 1`` is the closing one) that found no ink within the band and
+        were kept as drawn.
+    closed
+        Whether the chain is a loop: a closed stroke wholly inside the image.
+    traced
+        The stroke parameter range ``(s0, s1)`` that was traced, in stroke-point units
+        (``s = i + f`` lies the fraction ``f`` along segment ``i``); ``(0, M - 1)`` (``(0, M)``
+        closed) when the whole stroke lies in the image.
+    outside
+        Stroke parameter ranges ``(s0, s1)`` that lie outside the image (clipped away).
+    dropped
+        Parameter ranges of visible parts that were not traced: a stroke that leaves the
+        image and comes back is traced along its longest visible part only.
+    spikes
+        Image positions ``(x, y)`` of the out-and-back spikes cut from the chain.
     """
 
     chain: np.ndarray
     snapped: np.ndarray
     unsnapped_segments: tuple[int, ...]
+    closed: bool = False
+    traced: tuple[float, float] = (0.0, 0.0)
+    outside: tuple[tuple[float, float], ...] = ()
+    dropped: tuple[tuple[float, float], ...] = ()
+    spikes: tuple[tuple[float, float], ...] = ()
 
     @property
     def fully_snapped(self) -> bool:
         return not self.unsnapped_segments
+
+    @property
+    def clipped(self) -> bool:
+        return bool(self.outside)
 
 
 def scissors_cost(coverage: np.ndarray, *, blur_sigma: float = 1.0, centre_weight: float = 1.0) -> np.ndarray:
@@ -98,6 +161,97 @@ def scissors_cost(coverage: np.ndarray, *, blur_sigma: float = 1.0, centre_weigh
     return 1.0 - np.clip(blurred, 0.0, 1.0) + centre_weight / (1.0 + depth)
 
 
+# --- the stroke against the image's edges --------------------------------------------------
+
+def _inside_span(p0: np.ndarray, p1: np.ndarray, width: float, height: float) -> tuple[float, float] | None:
+    """The part ``[t0, t1]`` of segment p0-p1 inside [0, width) x [0, height) (Liang-Barsky)."""
+    t0, t1 = 0.0, 1.0
+    d = p1 - p0
+    for delta, start, low, high in ((d[0], p0[0], 0.0, width), (d[1], p0[1], 0.0, height)):
+        if delta == 0.0:
+            if not low <= start < high:
+                return None
+            continue
+        a, b = (low - start) / delta, (high - start) / delta
+        t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
+    return (t0, t1) if t0 < t1 or (t0 == t1 and np.all(p0 == p1)) else None
+
+
+def clip_stroke(stroke: np.ndarray, shape: tuple[int, int], *, closed: bool = False
+                ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """The parts of a stroke inside an image of ``shape`` (H, W), and the parts outside.
+
+    Returns ``(inside, outside)``: lists of stroke parameter ranges ``(s0, s1)``, ``s = i + f``
+    the fraction ``f`` along segment ``i`` (for a closed stroke, segment ``M - 1`` joins the
+    last point to the first, and a range running through the first point ends past ``M``).
+    A range ending on the image's edge ends a hair inside it, so every traced pixel is a
+    pixel of the image.
+    """
+    stroke = np.asarray(stroke, dtype=np.float64)
+    h, w = shape
+    points = np.concatenate([stroke, stroke[:1]]) if closed else stroke
+    count = len(points) - 1
+    edge = 1e-6 * max(w, h)  # clipped ends strictly inside [0, w) x [0, h)
+    inside: list[list[float]] = []
+    for i in range(count):
+        span = _inside_span(points[i], points[i + 1], w - edge, h - edge)
+        if span is None:
+            continue
+        if inside and i + span[0] - inside[-1][1] < 1e-9:
+            inside[-1][1] = i + span[1]
+        else:
+            inside.append([i + span[0], i + span[1]])
+    if not inside:
+        return [], [(0.0, float(count))]
+    starts_in, ends_in = inside[0][0] < 1e-9, count - inside[-1][1] < 1e-9
+    if not closed:
+        bounds = [0.0] + [v for span in inside for v in span] + [float(count)]
+        outside = [(a, b) for a, b in zip(bounds[::2], bounds[1::2]) if b - a > 1e-9]
+        return [tuple(span) for span in inside], outside
+    if len(inside) == 1 and starts_in and ends_in:
+        return [(0.0, float(count))], []
+    if len(inside) > 1 and starts_in and ends_in:
+        last = inside.pop()
+        inside[0] = [last[0], inside[0][1] + count]  # the part running through point 0
+        inside.sort()
+    outside = []
+    for k, (_, end) in enumerate(inside):
+        following = inside[(k + 1) % len(inside)][0] + (count if k == len(inside) - 1 else 0)
+        if following - end > 1e-9:
+            shift = count if end >= count else 0
+            outside.append((end - shift, following - shift))
+    return [tuple(span) for span in inside], outside
+
+
+def _stroke_at(points: np.ndarray, s: float, closed: bool) -> np.ndarray:
+    """The stroke's point at parameter ``s`` (stroke-point units)."""
+    count = len(points) if closed else len(points) - 1
+    if closed:
+        s = s % count
+    i = min(int(np.floor(s)), count - 1)
+    a, b = points[i], points[(i + 1) % len(points)]
+    return a + (s - i) * (b - a)
+
+
+def _sub_stroke(points: np.ndarray, s0: float, s1: float, closed: bool) -> tuple[np.ndarray, list[int]]:
+    """The stroke between parameters s0 < s1, as points, and per segment its stroke segment index."""
+    count = len(points) if closed else len(points) - 1
+    inner = [k for k in range(int(np.floor(s0)) + 1, int(np.ceil(s1)))]
+    pts = [_stroke_at(points, s0, closed)] + [points[k % len(points)] for k in inner] + [_stroke_at(points, s1, closed)]
+    segments = [int(np.floor(s0)) % count] + [k % count for k in inner]
+    return np.array(pts), segments
+
+
+# --- snapping: candidate lines near a stroke point ------------------------------------------
+
+def _distance_to_segment(points: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """Distance (px) of each of ``points`` (..., 2) to the segment p0-p1."""
+    d = p1 - p0
+    length2 = float(d @ d)
+    t = np.clip(((points - p0) @ d) / length2, 0.0, 1.0) if length2 > 0 else np.zeros(points.shape[:-1])
+    return np.linalg.norm(points - (p0 + t[..., None] * d), axis=-1)
+
+
 def _segment_band(shape: tuple[int, int], p0: np.ndarray, p1: np.ndarray, radius: float) -> tuple[slice, slice, np.ndarray]:
     """The pixels whose centres lie within ``radius`` of segment p0-p1: a window and mask."""
     lo = np.floor(np.minimum(p0, p1) - radius).astype(int)
@@ -105,16 +259,71 @@ def _segment_band(shape: tuple[int, int], p0: np.ndarray, p1: np.ndarray, radius
     col0, row0 = max(lo[0], 0), max(lo[1], 0)
     col1, row1 = min(hi[0], shape[1]), min(hi[1], shape[0])
     rows, cols = np.mgrid[row0:row1, col0:col1]
-    centres = np.stack([cols + 0.5, rows + 0.5], axis=-1)
-    d = p1 - p0
-    length2 = float(d @ d)
-    t = np.clip(((centres - p0) @ d) / length2, 0.0, 1.0) if length2 > 0 else np.zeros(rows.shape)
-    distance = np.linalg.norm(centres - (p0 + t[..., None] * d), axis=-1)
+    distance = _distance_to_segment(np.stack([cols + 0.5, rows + 0.5], axis=-1), p0, p1)
     return slice(row0, row1), slice(col0, col1), distance <= radius
 
 
-def _band_path(cost: np.ndarray, band: np.ndarray, start: tuple[int, int], end: tuple[int, int]) -> np.ndarray | None:
-    """Minimum-cost 8-connected path (rows, cols) from ``start`` to ``end`` within ``band``."""
+def snap_candidates(point: np.ndarray, cost: np.ndarray, ink: np.ndarray, radius: float, *,
+                    reach: np.ndarray | None = None, limit: int = MAX_CANDIDATES,
+                    across_from: np.ndarray | None = None) -> list[tuple[int, int, float]]:
+    """The lines of ink near a stroke point: ``(row, col, cost)`` per line, cheapest first.
+
+    Each 8-connected piece of ink (``ink`` true) within ``radius`` of ``point`` (or of the
+    segment from ``point`` to ``reach``: a search stretched to one side) is one line; two
+    lines of a doubled pair are separate pieces where paper shows between them. Its anchor
+    is the piece's pixel minimising :func:`scissors_cost` plus :data:`ANCHOR_DISTANCE_COST`
+    per px from ``point``: the line's centre, near the point. With ``across_from`` (a unit
+    direction: the stroke's, at its end points) only the piece's pixels within 1 px of the
+    line through ``point`` across that direction are considered, so a trace ends where the
+    stroke does, not where the line nearby is darkest. Its cost is
+    :data:`SNAP_DISTANCE_COST` per px from ``point`` to the piece's nearest pixel.
+    """
+    rows, cols, near = _segment_band(cost.shape, point, point if reach is None else reach, radius)
+    local = near & ink[rows, cols]
+    if not local.any():
+        return []
+    labels, count = ndimage.label(local, structure=np.ones((3, 3)))
+    r, c = np.nonzero(local)
+    which = labels[r, c] - 1
+    r, c = r + rows.start, c + cols.start
+    from_point = np.hypot(c + 0.5 - point[0], r + 0.5 - point[1])
+    anchor_score = cost[r, c] + ANCHOR_DISTANCE_COST * from_point
+    if across_from is not None:
+        along = np.abs((np.stack([c + 0.5, r + 0.5], axis=1) - point) @ across_from)
+        anchor_score = anchor_score + np.where(along <= 1.0, 0.0, 1e3 + from_point)
+    found = []
+    for piece in range(count):
+        members = np.nonzero(which == piece)[0]
+        best = members[np.argmin(anchor_score[members])]
+        found.append((int(r[best]), int(c[best]), SNAP_DISTANCE_COST * float(from_point[members].min())))
+    found.sort(key=lambda item: item[2])
+    return found[:limit]
+
+
+def _turning(polygon: np.ndarray) -> float:
+    """+1 or -1: the sign of the polygon's shoelace area (an open stroke closed by its chord)."""
+    x, y = polygon[:, 0], polygon[:, 1]
+    return 1.0 if float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)) >= 0 else -1.0
+
+
+def _outward_normals(points: np.ndarray, closed: bool, turning: float) -> np.ndarray:
+    """Unit normals (M, 2) at the stroke points, pointing away from the region the stroke
+    encloses (closed) or bends round (open), given the whole stroke's ``turning``."""
+    if closed:
+        ahead, behind = np.roll(points, -1, axis=0), np.roll(points, 1, axis=0)
+    else:
+        ahead = np.concatenate([points[1:], points[-1:]])
+        behind = np.concatenate([points[:1], points[:-1]])
+    tangent = ahead - behind
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    # for a positive shoelace area the outward side of a direction (dx, dy) is (dy, -dx)
+    return turning * np.stack([tangent[:, 1], -tangent[:, 0]], axis=1)
+
+
+# --- paths between candidates ---------------------------------------------------------------
+
+def _band_graph(cost: np.ndarray, band: np.ndarray) -> tuple[sparse.csr_matrix, np.ndarray, np.ndarray, np.ndarray]:
+    """The 8-connected graph of the ``band`` pixels: edge weight = step length × mean cost."""
     h, w = band.shape
     index = np.full(band.shape, -1, dtype=np.int64)
     index[band] = np.arange(int(band.sum()))
@@ -134,16 +343,16 @@ def _band_path(cost: np.ndarray, band: np.ndarray, start: tuple[int, int], end: 
     graph = sparse.csr_matrix(
         (np.concatenate(weights), (np.concatenate(sources), np.concatenate(targets))), shape=(n, n),
     )
-    source, target = index[start], index[end]
-    _, predecessors = csgraph.dijkstra(graph, directed=False, indices=source, return_predecessors=True)
+    return graph, index, rows, cols
+
+
+def _walk_back(predecessors: np.ndarray, source: int, target: int) -> np.ndarray | None:
     if source != target and predecessors[target] < 0:
         return None
-    # Walk back along the path: a loop over the path's own pixels, not the image's.
-    path = [target]
+    path = [target]  # a loop over the path's own pixels, not the image's
     while path[-1] != source:
         path.append(predecessors[path[-1]])
-    path = np.array(path[::-1])
-    return np.stack([rows[path], cols[path]], axis=1)
+    return np.array(path[::-1])
 
 
 def _drawn_pixels(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
@@ -155,12 +364,229 @@ def _drawn_pixels(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
     return np.rint(a + t * (b - a)).astype(int)
 
 
+@dataclass
+class _Segment:
+    """The paths between every candidate of one stroke point and every one of the next."""
+
+    paths: dict[tuple[int, int], np.ndarray]      # (a, b) -> (n, 2) rows, cols
+    crossing: np.ndarray                           # (A, B) cost of the paper each path crosses
+    drawn: np.ndarray                              # (A, B) bool: kept as drawn (no ink)
+
+
+def _segment_paths(cost, ink, p0, p1, starts, ends, band_radius, max_gap_fraction) -> _Segment:
+    """Minimum-cost paths within the band round p0-p1 from each of ``starts`` to each of
+    ``ends`` (candidates ``(row, col, cost)``, or None for a point kept as drawn)."""
+    shape = cost.shape
+    paths, crossing = {}, np.zeros((len(starts), len(ends)))
+    drawn = np.zeros((len(starts), len(ends)), dtype=bool)
+    snapped_pairs = [(a, b) for a in range(len(starts)) for b in range(len(ends))
+                     if starts[a] is not None and ends[b] is not None]
+    if snapped_pairs:
+        # wide enough to hold every candidate (a search stretched by ``prefer`` reaches farther)
+        anchors = np.array([[c[1] + 0.5, c[0] + 0.5] for c in (*starts, *ends) if c is not None])
+        radius = max(band_radius, float(_distance_to_segment(anchors, p0, p1).max()) + 1.5)
+        rows, cols, band = _segment_band(shape, p0, p1, radius)
+        graph, index, band_rows, band_cols = _band_graph(cost[rows, cols], band)
+        sources = sorted({a for a, _ in snapped_pairs})
+        local = [index[starts[a][0] - rows.start, starts[a][1] - cols.start] for a in sources]
+        _, predecessors = csgraph.dijkstra(graph, directed=False, indices=local, return_predecessors=True)
+        for a, b in snapped_pairs:
+            target = index[ends[b][0] - rows.start, ends[b][1] - cols.start]
+            found = _walk_back(predecessors[sources.index(a)], local[sources.index(a)], target)
+            if found is None:
+                continue
+            path = np.stack([band_rows[found] + rows.start, band_cols[found] + cols.start], axis=1)
+            off_ink = ~ink[path[:, 0], path[:, 1]]
+            if np.mean(off_ink) <= max_gap_fraction:
+                paths[a, b] = path
+                stretches = np.count_nonzero(np.diff(off_ink.astype(np.int8)) == 1) + int(off_ink[0])
+                crossing[a, b] = PAPER_CROSSING_COST * np.count_nonzero(off_ink) + PAPER_STRETCH_COST * stretches
+    for a in range(len(starts)):
+        for b in range(len(ends)):
+            if (a, b) in paths:
+                continue
+            start = p0 if starts[a] is None else np.array([starts[a][1] + 0.5, starts[a][0] + 0.5])
+            end = p1 if ends[b] is None else np.array([ends[b][1] + 0.5, ends[b][0] + 0.5])
+            path = _drawn_pixels(start, end)
+            paths[a, b] = path
+            drawn[a, b] = True
+            crossing[a, b] = PAPER_CROSSING_COST * len(path) + PAPER_STRETCH_COST
+    return _Segment(paths, crossing, drawn)
+
+
+def _lateral_ranks(found: list, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """Each candidate's place in the order of the candidates across the stroke (along ``normal``)."""
+    if found[0] is None:
+        return np.zeros(1, dtype=int)
+    offsets = [(np.array([c + 0.5, r + 0.5]) - point) @ normal for r, c, _ in found]
+    return np.argsort(np.argsort(offsets))
+
+
+def _choose(unary: list[np.ndarray], segments: list[_Segment]) -> list[int]:
+    """The candidate per stroke point minimising the summed unary and crossing costs (Viterbi)."""
+    total = unary[0].copy()
+    back = []
+    for segment, costs in zip(segments, unary[1:]):
+        options = total[:, None] + segment.crossing
+        back.append(np.argmin(options, axis=0))
+        total = options.min(axis=0) + costs
+    choice = [int(np.argmin(total))]
+    for pointers in reversed(back):
+        choice.append(int(pointers[choice[-1]]))
+    return choice[::-1]
+
+
+# --- through the anchors ---------------------------------------------------------------------
+
+def _reroute_at_anchors(pixels: np.ndarray, snapped: np.ndarray, joints: list[int], cost: np.ndarray,
+                        ink: np.ndarray, *, closed: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The chain with the path round each anchor re-routed along the line's centre.
+
+    The anchors choose the line; the path need not pass through their very pixel. Between
+    the middles of the two segments meeting at an anchor, the path is replaced by the
+    cheapest path on the ink within :data:`REROUTE_TUBE` px of it (at the chain's two ends,
+    from the cheapest such pixel near the end anchor), where that moves no pixel more than
+    :data:`REROUTE_LIMIT`. That straightens the dent an anchor off a thick line's centre
+    makes. Stretches kept as drawn are left as they are.
+
+    ``joints`` are the chain indices of the stroke points' anchors, first and last included
+    (for a loop the last is the chain's end, a repeat of its start). Returns the pixels and
+    their snapped flags.
+    """
+    pixels, snapped = np.asarray(pixels), np.asarray(snapped)
+    if closed:  # start the loop in the middle of its first segment: every anchor is then interior
+        n, start = len(pixels) - 1, (joints[0] + joints[1]) // 2
+        order = np.r_[start:n, 0:start + 1]
+        pixels, snapped = pixels[order], snapped[order]
+        joints = sorted({(j - start) % n for j in joints[:-1]} | {0, n})
+    # windows: chain index ranges [lo, hi] re-routed with the ends free (open ends) or held
+    mids = [(a + b) // 2 for a, b in zip(joints[:-1], joints[1:])]
+    bounds = [0, *mids, len(pixels) - 1]
+    out_pixels, out_snapped = [pixels[:1]], [snapped[:1]]
+    for k, (lo, hi) in enumerate(zip(bounds[:-1], bounds[1:])):
+        window = pixels[lo:hi + 1]
+        free_start, free_end = not closed and k == 0, not closed and k == len(bounds) - 2
+        path = None
+        if hi - lo >= 2 and snapped[lo:hi + 1].all():
+            path = _tube_path(cost, ink, window, free_start=free_start, free_end=free_end)
+        if path is None:
+            out_pixels.append(window[1:])
+            out_snapped.append(snapped[lo + 1:hi + 1])
+            continue
+        if np.abs(window[:, None, :] - path[None, :, :]).max(axis=2).min(axis=1).max() > REROUTE_LIMIT:
+            out_pixels.append(window[1:])
+            out_snapped.append(snapped[lo + 1:hi + 1])
+            continue
+        if free_start:
+            out_pixels[0] = path[:1]
+        out_pixels.append(path[1:])
+        out_snapped.append(np.ones(len(path) - 1, dtype=bool))
+    pixels, snapped = np.concatenate(out_pixels), np.concatenate(out_snapped)
+    if closed and len(pixels) > 2 and np.array_equal(pixels[0], pixels[-1]):
+        pixels, snapped = pixels[:-1], snapped[:-1]
+    return pixels, snapped
+
+
+#: px: round an anchor, the path may leave the first path by this much (:func:`_reroute_at_anchors`).
+REROUTE_TUBE = 2.0
+
+#: px: a re-routed path is taken only if no pixel of the first path is farther than this
+#: from it; cutting more would round off a sharp corner drawn in ink (a V's legs merge near
+#: its tip), which :func:`remove_spikes` leaves alone unless the legs truly retrace.
+REROUTE_LIMIT = 2
+
+
+def _tube_path(cost: np.ndarray, ink: np.ndarray, window: np.ndarray, *, free_start: bool = False,
+               free_end: bool = False) -> np.ndarray | None:
+    """The cheapest 8-connected path (rows, cols) from ``window[0]`` to ``window[-1]`` through
+    ``window``'s pixels and the ink within :data:`REROUTE_TUBE` px of them (never across
+    paper, so the tip of a sharp V stays); a free end starts (or ends) at the cheapest such
+    pixel within that distance of it instead."""
+    pad = int(np.ceil(REROUTE_TUBE)) + 1
+    lo = np.maximum(window.min(axis=0) - pad, 0)
+    hi = np.minimum(window.max(axis=0) + pad + 1, cost.shape)
+    marked = np.ones(tuple(hi - lo), dtype=bool)
+    marked[window[:, 0] - lo[0], window[:, 1] - lo[1]] = False
+    tube = ~marked | (ndimage.distance_transform_edt(marked) <= REROUTE_TUBE) & ink[lo[0]:hi[0], lo[1]:hi[1]]
+    local = cost[lo[0]:hi[0], lo[1]:hi[1]]
+    graph, index, rows, cols = _band_graph(local, tube)
+
+    def end(pixel: np.ndarray, free: bool) -> int:
+        if not free:
+            return int(index[tuple(pixel - lo)])
+        near = np.hypot(rows - (pixel[0] - lo[0]), cols - (pixel[1] - lo[1])) <= REROUTE_TUBE
+        candidates = np.nonzero(near)[0]
+        return int(candidates[np.argmin(local[rows[candidates], cols[candidates]])])
+
+    source, target = end(window[0], free_start), end(window[-1], free_end)
+    _, predecessors = csgraph.dijkstra(graph, directed=False, indices=source, return_predecessors=True)
+    found = _walk_back(predecessors, source, target)
+    if found is None:
+        return None
+    return np.stack([rows[found] + lo[0], cols[found] + lo[1]], axis=1)
+
+
+# --- cleaning the chain -------------------------------------------------------------------
+
+def remove_spikes(pixels: np.ndarray, *, closed: bool = False, max_length: int = _MAX_SPIKE
+                  ) -> tuple[np.ndarray, list[int]]:
+    """Cut out-and-back spikes from an 8-connected pixel chain (rows, cols).
+
+    A spike is where the chain runs out and comes back the same way: on both sides of a tip
+    the chain's pixels are pairwise neighbours (or the same pixel) for at least two steps.
+    The two legs are zipped together from the tip while they stay neighbours, and what lies
+    between the zip's ends is cut, so the chain stays 8-connected. Legs of ``max_length`` px
+    or more are left alone (the stroke really runs along the line and back).
+
+    Returns the kept pixels' indices into ``pixels`` (in order) and the cut spikes' tips.
+    """
+    pixels = np.asarray(pixels)
+    keep = list(range(len(pixels)))
+    tips: list[int] = []
+    m = 0 if closed else 1
+    while len(keep) >= 5 and m < len(keep) - (0 if closed else 1):
+        n = len(keep)
+
+        def near(a: int, b: int) -> bool:
+            return int(np.abs(pixels[keep[a % n]] - pixels[keep[b % n]]).max()) <= 1
+
+        a, b = m - 1, m + 1
+        if not near(a, b):
+            m += 1
+            continue
+        while max(m - a, b - m) < max_length:
+            for na, nb in ((a - 1, b + 1), (a - 1, b), (a, b + 1)):
+                inside = (nb - na < n - 2) if closed else (na >= 0 and nb < n)
+                if inside and near(na, nb):
+                    a, b = na, nb
+                    break
+            else:
+                break
+        reach = max(m - a, b - m)
+        if reach < 2 or reach >= max_length:
+            m += 1
+            continue
+        if reach >= 3:
+            tips.append(keep[m % n])
+        cut = {k % n for k in range(a + 1, b)}
+        if np.array_equal(pixels[keep[a % n]], pixels[keep[b % n]]):
+            cut.add(b % n)
+        resume = keep[a % n]
+        keep = [k for j, k in enumerate(keep) if j not in cut]
+        m = max(keep.index(resume), 0 if closed else 1)
+    return np.array(keep, dtype=np.int64), tips
+
+
+# --- the trace ---------------------------------------------------------------------------------
+
 def trace_stroke(
     coverage: np.ndarray,
     stroke: np.ndarray,
     *,
-    band_radius: float = 8.0,
-    snap_radius: float = 7.0,
+    closed: bool = False,
+    band_radius: float = 12.0,
+    snap_radius: float = 10.0,
+    prefer: str = "nearest",
     ink_threshold: float = 0.5,
     max_gap_fraction: float = 0.25,
     blur_sigma: float = 1.0,
@@ -175,13 +601,23 @@ def trace_stroke(
         ``(H, W)`` ink coverage in [0, 1] (the A channel of the scan's ink matte).
     stroke
         ``(M, 2)`` image-space points ``(x, y)`` of the artist's stroke, ``M >= 2``, in order.
+        Points may lie outside the image: the stroke is clipped to it (:func:`clip_stroke`)
+        and its longest part inside is traced.
+    closed
+        The stroke is a loop: its last point joins its first. The chain then does not
+        repeat its first point (unless clipping cut the loop open, see ``TraceResult.closed``).
     band_radius
         Paths between successive stroke points stay within this distance (px) of the drawn
         segment between them.
     snap_radius
-        A stroke point snaps to the ink pixel (coverage ≥ ``ink_threshold``) within this
-        distance (px) that minimises :func:`scissors_cost` + 0.1 per px of distance: the
-        centreline of the nearest line.
+        A stroke point snaps to a line of ink (coverage ≥ ``ink_threshold``) within this
+        distance (px); see :func:`snap_candidates`.
+    prefer
+        Which line of a doubled line to follow (:data:`PREFERENCES`): ``"nearest"`` the one
+        nearest the stroke; ``"outer"`` / ``"inner"`` the one farthest to the outer / inner
+        side (away from / towards the region the stroke encloses or, open, bends round).
+        The search for lines then reaches half ``snap_radius`` farther to that side, and each
+        line between a candidate and that side costs :data:`PREFER_LINE_COST`.
     ink_threshold
         Coverage at which a pixel counts as ink.
     max_gap_fraction
@@ -197,7 +633,7 @@ def trace_stroke(
     Returns
     -------
     TraceResult
-        The chain, per-point snapped flags, and the segments kept as drawn.
+        The chain, per-point snapped flags, the segments kept as drawn, what was clipped.
     """
     coverage = np.asarray(coverage, dtype=np.float64)
     stroke = np.asarray(stroke, dtype=np.float64)
@@ -207,65 +643,151 @@ def trace_stroke(
         raise ValueError(f"a stroke must be (M, 2) points with M >= 2, got shape {stroke.shape}")
     if not np.isfinite(stroke).all():
         raise ValueError("the stroke holds NaN or infinite coordinates")
-    h, w = coverage.shape
-    outside = np.nonzero((stroke[:, 0] < 0) | (stroke[:, 0] >= w) | (stroke[:, 1] < 0) | (stroke[:, 1] >= h))[0]
-    if len(outside):
-        raise ValueError(
-            f"stroke points {outside.tolist()} lie outside the {w}x{h} image, e.g. {stroke[outside[0]].tolist()}"
-        )
     if not 0 < snap_radius <= band_radius:
         raise ValueError(f"need 0 < snap_radius <= band_radius, got {snap_radius} and {band_radius}")
+    if prefer not in PREFERENCES:
+        raise ValueError(f"prefer must be one of {PREFERENCES}, got {prefer!r}")
     if cost is None:
         cost = scissors_cost(coverage, blur_sigma=blur_sigma, centre_weight=centre_weight)
     elif np.shape(cost) != coverage.shape:
         raise ValueError(f"cost must have the coverage's shape {coverage.shape}, got {np.shape(cost)}")
+    count = len(stroke) if closed else len(stroke) - 1
+    inside, outside = clip_stroke(stroke, coverage.shape, closed=closed)
+    if not inside:
+        raise ValueError(f"the stroke lies wholly outside the {coverage.shape[1]}x{coverage.shape[0]} image")
+    lengths = [np.linalg.norm(np.diff(_sub_stroke(stroke, a, b, closed)[0], axis=0), axis=1).sum()
+               for a, b in inside]
+    traced = inside[int(np.argmax(lengths))]
+    dropped = tuple(r for r in inside if r != traced)
+    loop = closed and not outside
+    if loop:
+        points, seg_index = stroke, list(range(count))
+        walk = np.concatenate([stroke, stroke[:1]])
+    else:
+        walk, seg_index = _sub_stroke(stroke, traced[0], traced[1], closed)
+        points = walk
+    normals = _outward_normals(points, loop, _turning(stroke))
+    if loop:
+        normals = np.concatenate([normals, normals[:1]])
     ink = coverage >= ink_threshold
-    anchors = [_snap(point, cost, ink, snap_radius) for point in stroke]
+    side = {"nearest": 0.0, "outer": 1.0, "inner": -1.0}[prefer]
+    candidates = []
+    for i, (point, normal) in enumerate(zip(walk, normals)):
+        at_end = not loop and i in (0, len(walk) - 1)
+        found = snap_candidates(point, cost, ink, snap_radius, reach=point + side * 0.5 * snap_radius * normal,
+                                across_from=np.array([-normal[1], normal[0]]) if at_end else None)
+        candidates.append(found if found else [None])
+    if loop:
+        candidates[-1] = candidates[0]  # the loop ends where it starts
+    segments = [_segment_paths(cost, ink, walk[i], walk[i + 1], candidates[i], candidates[i + 1],
+                               band_radius, max_gap_fraction) for i in range(len(walk) - 1)]
+    unary = [np.array([0.0 if c is None else c[2] for c in found]) for found in candidates]
+    if side:
+        # rank 0: the line farthest to the preferred side
+        unary = [u + PREFER_LINE_COST * _lateral_ranks(found, point, -side * normal)
+                 for u, found, point, normal in zip(unary, candidates, walk, normals)]
+    if loop:
+        # the first and last stroke points are one: choose it by trying each of its candidates
+        best = None
+        for k in range(len(candidates[0])):
+            pinned = [np.where(np.arange(len(unary[0])) == k, unary[0], np.inf)] + unary[1:-1] + [
+                np.where(np.arange(len(unary[-1])) == k, 0.0, np.inf)]
+            choice = _choose(pinned, segments)
+            total = sum(pinned[i][c] for i, c in enumerate(choice)) + sum(
+                s.crossing[choice[i], choice[i + 1]] for i, s in enumerate(segments))
+            if best is None or total < best[0]:
+                best = (total, choice)
+        choice = best[1]
+    else:
+        choice = _choose(unary, segments)
 
-    pieces, flags, unsnapped = [], [], []
-    for i in range(len(stroke) - 1):
-        a, b = anchors[i], anchors[i + 1]
-        path = None
-        if a is not None and b is not None:
-            rows, cols, band = _segment_band(coverage.shape, stroke[i], stroke[i + 1], band_radius)
-            local = _band_path(cost[rows, cols], band, (a[0] - rows.start, a[1] - cols.start),
-                               (b[0] - rows.start, b[1] - cols.start))
-            if local is not None:
-                path = local + [rows.start, cols.start]
-                if np.mean(~ink[path[:, 0], path[:, 1]]) > max_gap_fraction:
-                    path = None
-        if path is None:
-            unsnapped.append(i)
-            start = np.array([a[1] + 0.5, a[0] + 0.5]) if a is not None else stroke[i]
-            end = np.array([b[1] + 0.5, b[0] + 0.5]) if b is not None else stroke[i + 1]
-            path = _drawn_pixels(start, end)
+    pieces, flags, unsnapped, joints = [], [], [], [0]
+    for i, segment in enumerate(segments):
+        path = segment.paths[choice[i], choice[i + 1]]
+        is_drawn = bool(segment.drawn[choice[i], choice[i + 1]])
+        if is_drawn:
+            unsnapped.append(seg_index[i])
         if pieces:
             path = path[1:]  # the joint is the previous piece's last pixel
         pieces.append(path)
-        flags.append(np.full(len(path), i not in unsnapped))
+        flags.append(np.full(len(path), not is_drawn))
+        joints.append(joints[-1] + len(path) - (0 if i else 1))
     pixels = np.concatenate(pieces)
+    snapped = np.concatenate(flags)
+    pixels, snapped = _reroute_at_anchors(pixels, snapped, joints, cost, ink, closed=loop)
+    keep, tips = remove_spikes(pixels, closed=loop)
+    spikes = tuple((float(pixels[t, 1] + 0.5), float(pixels[t, 0] + 0.5)) for t in tips)
+    pixels, snapped = pixels[keep], snapped[keep]
     return TraceResult(
         chain=pixels[:, ::-1].astype(np.float64) + 0.5,
-        snapped=np.concatenate(flags),
-        unsnapped_segments=tuple(unsnapped),
+        snapped=snapped,
+        unsnapped_segments=tuple(sorted(set(unsnapped))),
+        closed=loop,
+        traced=(float(traced[0]), float(traced[1])),
+        outside=tuple(outside),
+        dropped=dropped,
+        spikes=spikes,
     )
 
 
-def _snap(point: np.ndarray, cost: np.ndarray, ink: np.ndarray, radius: float) -> tuple[int, int] | None:
-    """The (row, col) of the best ink pixel within ``radius`` of ``point``, or None."""
-    rows, cols, near = _segment_band(cost.shape, point, point, radius)
-    candidates = near & ink[rows, cols]
-    if not candidates.any():
-        return None
-    r, c = np.nonzero(candidates)
-    r, c = r + rows.start, c + cols.start
-    distance = np.hypot(c + 0.5 - point[0], r + 0.5 - point[1])
-    best = np.argmin(cost[r, c] + _SNAP_DISTANCE_COST * distance)
-    return int(r[best]), int(c[best])
+# --- what to tell the artist -----------------------------------------------------------------
+
+def _points_phrase(s0: float, s1: float, count: int, closed: bool) -> str:
+    """``stroke points 3-5`` for the stroke points spanning parameters s0..s1."""
+    a, b = int(np.floor(s0 + 1e-9)), int(np.ceil(s1 - 1e-9))
+    if closed:
+        a, b = a % count, b % count
+    return f"stroke points {a}-{b}" if a != b else f"stroke point {a}"
+
+
+def trace_warnings(result: TraceResult, stroke: np.ndarray, *, closed: bool = False,
+                   shape: tuple[int, int] | None = None) -> list[tuple[str, tuple[float, float]]]:
+    """What an artist should know about a trace, as ``(text, (x, y))``: each stretch of the
+    stroke that found no ink (kept as drawn; the place is its middle), each part outside
+    the image (the place is where the stroke leaves it), each visible part not traced."""
+    stroke = np.asarray(stroke, dtype=np.float64)
+    count = len(stroke) if closed else len(stroke) - 1
+    messages = []
+    runs: list[list[int]] = []
+    for i in result.unsnapped_segments:
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    if closed and len(runs) > 1 and runs[0][0] == 0 and runs[-1][-1] == count - 1:
+        runs[0] = runs.pop() + runs[0]
+    for run in runs:
+        s0, s1 = run[0], run[0] + len(run)
+        x, y = _stroke_at(stroke, (s0 + s1) / 2, closed)
+        messages.append((f"no ink near {_points_phrase(s0, s1, count, closed)} (around x={x:.0f}, y={y:.0f}); "
+                         "that stretch is kept as drawn", (float(x), float(y))))
+    size = f"the {shape[1]}x{shape[0]} image" if shape else "the image"
+    for s0, s1 in result.outside:
+        (x0, y0), (x1, y1) = _stroke_at(stroke, s0, closed), _stroke_at(stroke, s1, closed)
+        if not closed and s0 <= 0.0:
+            where, text = (x1, y1), f"starts outside {size} and enters it at x={x1:.0f}, y={y1:.0f}"
+        elif not closed and s1 >= count:
+            where, text = (x0, y0), f"runs out of {size} at x={x0:.0f}, y={y0:.0f}"
+        else:
+            where, text = (x0, y0), (f"leaves {size} at x={x0:.0f}, y={y0:.0f} and comes back at "
+                                     f"x={x1:.0f}, y={y1:.0f}")
+        messages.append((f"the stroke {text} ({_points_phrase(s0, s1, count, closed)} lie outside); "
+                         "only the part inside is traced", (float(where[0]), float(where[1]))))
+    for s0, s1 in result.dropped:
+        x, y = _stroke_at(stroke, s0, closed)
+        messages.append((f"the part inside the image along {_points_phrase(s0, s1, count, closed)} (from "
+                         f"x={x:.0f}, y={y:.0f}) is not traced: a stroke is one curve and its longest part "
+                         "inside was taken; split the stroke to keep both", (float(x), float(y))))
+    if closed and result.outside:
+        x, y = _stroke_at(stroke, result.outside[0][0], closed)
+        messages.append(("the closed stroke is cut open by the image's edge and traced as an open curve",
+                         (float(x), float(y))))
+    return messages
 
 
 TRACES_ROOT = "/Traces"
 UNSNAPPED_ATTR = "celtex:unsnappedSegments"
+PREFER_ATTR = "celtex:prefer"
 
 
 def define_stroke(stage, path: str, *, closed: bool):
@@ -319,13 +841,15 @@ class TraceNode(NodeType):
     """Step (d): the artist's rough strokes snapped onto the ink (§4.4)."""
 
     name = "trace"
-    version = 2  # 2: stroke points snap at 0.3 cost per px of distance, not 0.1
+    version = 3  # 3: one line per stroke (doubled lines), spikes cut, strokes clipped to the image
     doc = "Snap the artist's rough strokes to the ink with intelligent scissors, giving pixel chains (§4.4)."
     inputs = (Input("ink", "exr", "the drawing's ink matte from scan"),)
     params = (
         Param("strokes", "prim", None, "scope of the strokes: linear BasisCurves in image pixels, time-sampled"),
-        Param("band_radius", "float", 8.0, "a traced path stays this close (px) to the drawn stroke", range=(1.0, None)),
-        Param("snap_radius", "float", 7.0, "a stroke point snaps to ink this close (px)", range=(0.0, None)),
+        Param("band_radius", "float", 12.0, "a traced path stays this close (px) to the drawn stroke", range=(1.0, None)),
+        Param("snap_radius", "float", 10.0, "a stroke point snaps to ink this close (px)", range=(0.0, None)),
+        Param("prefer", "token", "nearest", "of a doubled line, follow the line nearest the stroke, or the outer "
+              f"or inner one; a stroke's own {PREFER_ATTR} overrides it", choices=PREFERENCES),
     )
     outputs = (Output("traces", "usd", "one linear BasisCurves per stroke under /Traces (schemas/files/markers.md)"),)
 
@@ -340,25 +864,36 @@ class TraceNode(NodeType):
         cost = scissors_cost(coverage)
         stage = new_layer_stage(ctx.output("traces"))
         UsdGeom.Scope.Define(stage, TRACES_ROOT)
-        for name, (xy, closed) in read_strokes(ctx.stage(), ctx.params["strokes"], ctx.frame).items():
+        strokes_path = ctx.params["strokes"]
+        for name, (xy, closed) in read_strokes(ctx.stage(), strokes_path, ctx.frame).items():
             distinct = len(np.unique(xy, axis=0))
             if distinct < 2:  # checked before closing: a closed one-point stroke is no curve either
-                raise BadInput(f"stroke {ctx.params['strokes']}/{name} has {distinct} distinct point(s); "
-                               "a stroke needs two")
-            stroke = np.concatenate([xy, xy[:1]]) if closed else xy
-            result = trace_stroke(coverage, stroke, band_radius=ctx.params["band_radius"],
-                                  snap_radius=ctx.params["snap_radius"], cost=cost)
-            chain = result.chain[:-1] if closed and len(result.chain) > 2 else result.chain
-            if result.unsnapped_segments:
-                ctx.log(f"stroke {name!r}: segments {list(result.unsnapped_segments)} found no ink; kept as drawn")
+                raise BadInput(f"stroke {strokes_path}/{name} has {distinct} distinct point(s); a stroke needs two")
+            prefer = _stroke_preference(ctx.stage(), f"{strokes_path}/{name}", ctx.params["prefer"])
+            try:
+                result = trace_stroke(coverage, xy, closed=closed, band_radius=ctx.params["band_radius"],
+                                      snap_radius=ctx.params["snap_radius"], prefer=prefer, cost=cost)
+            except ValueError as exc:  # wholly outside the image
+                raise BadInput(f"stroke {strokes_path}/{name}: {exc}") from None
+            for text, where in trace_warnings(result, xy, closed=closed, shape=coverage.shape):
+                ctx.log(f"stroke {name!r}: {text}")  # with ctx.warn: ctx.warn(text, where=where, subject=name)
             curve = UsdGeom.BasisCurves.Define(stage, f"{TRACES_ROOT}/{name}")
             curve.CreateTypeAttr("linear")
-            curve.CreateWrapAttr("periodic" if closed else "nonperiodic")
-            curve.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(float(x), float(y), 0.0) for x, y in chain]))
-            curve.CreateCurveVertexCountsAttr(Vt.IntArray([len(chain)]))
+            curve.CreateWrapAttr("periodic" if result.closed else "nonperiodic")
+            curve.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(float(x), float(y), 0.0) for x, y in result.chain]))
+            curve.CreateCurveVertexCountsAttr(Vt.IntArray([len(result.chain)]))
             curve.GetPrim().CreateAttribute(UNSNAPPED_ATTR, Sdf.ValueTypeNames.IntArray).Set(
                 Vt.IntArray(list(result.unsnapped_segments)))
         stage.GetRootLayer().Save()
+
+
+def _stroke_preference(stage, path: str, default: str) -> str:
+    """A stroke's own ``celtex:prefer`` (nearest, outer, inner), else the node's."""
+    attr = stage.GetPrimAtPath(path).GetAttribute(PREFER_ATTR)
+    value = attr.Get() if attr and attr.HasAuthoredValue() else default
+    if value not in PREFERENCES:
+        raise BadInput(f"stroke {path}: {PREFER_ATTR} is {value!r}; one of {', '.join(PREFERENCES)}")
+    return str(value)
 
 
 def read_traces(stage) -> dict[str, tuple[np.ndarray, bool]]:
