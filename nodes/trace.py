@@ -81,9 +81,6 @@ MAX_CANDIDATES = 4
 #: or the inner side of the stroke (:func:`trace_stroke`).
 PREFERENCES = ("nearest", "outer", "inner")
 
-# Spikes longer than this (px, each way) are lines the stroke really runs along, not spikes.
-_MAX_SPIKE = 12
-
 @dataclass(frozen=True)
 class TraceResult:
     """A traced stroke.
@@ -268,34 +265,41 @@ def snap_candidates(point: np.ndarray, cost: np.ndarray, ink: np.ndarray, radius
                     across_from: np.ndarray | None = None) -> list[tuple[int, int, float]]:
     """The lines of ink near a stroke point: ``(row, col, cost)`` per line, cheapest first.
 
-    Each 8-connected piece of ink (``ink`` true) within ``radius`` of ``point`` (or of the
-    segment from ``point`` to ``reach``: a search stretched to one side) is one line; two
-    lines of a doubled pair are separate pieces where paper shows between them. Its anchor
-    is the piece's pixel minimising :func:`scissors_cost` plus :data:`ANCHOR_DISTANCE_COST`
-    per px from ``point``: the line's centre, near the point. With ``across_from`` (a unit
-    direction: the stroke's, at its end points) only the piece's pixels within 1 px of the
-    line through ``point`` across that direction are considered, so a trace ends where the
-    stroke does, not where the line nearby is darkest. Its cost is
-    :data:`SNAP_DISTANCE_COST` per px from ``point`` to the piece's nearest pixel.
+    Within ``radius`` of ``point`` (or of the segment from ``point`` to ``reach``: a search
+    stretched to one side), each line's anchor is a local minimum, over the ink, of
+    :func:`scissors_cost` plus :data:`ANCHOR_DISTANCE_COST` per px from ``point``: the point
+    of the line's centre nearest the stroke point. Two lines of a doubled pair give one
+    each, and so do two lines meeting or touching within the disc (one piece of ink), where
+    a rise of cost between them separates the minima; minima of one piece of ink closer
+    than 3 px are one. With ``across_from`` (a unit direction: the stroke's, at its end
+    points) only the pixels within 1 px of the line through ``point`` across that direction
+    are considered, so a trace ends where the stroke does, not where the line nearby is
+    darkest. A candidate's cost is :data:`SNAP_DISTANCE_COST` per px from ``point`` to the
+    line's edge (its anchor less 1 px).
     """
     rows, cols, near = _segment_band(cost.shape, point, point if reach is None else reach, radius)
     local = near & ink[rows, cols]
     if not local.any():
         return []
-    labels, count = ndimage.label(local, structure=np.ones((3, 3)))
-    r, c = np.nonzero(local)
-    which = labels[r, c] - 1
-    r, c = r + rows.start, c + cols.start
+    labels, _ = ndimage.label(local, structure=np.ones((3, 3)))
+    r, c = np.mgrid[rows, cols]
     from_point = np.hypot(c + 0.5 - point[0], r + 0.5 - point[1])
-    anchor_score = cost[r, c] + ANCHOR_DISTANCE_COST * from_point
+    score = cost[rows, cols] + ANCHOR_DISTANCE_COST * from_point
     if across_from is not None:
-        along = np.abs((np.stack([c + 0.5, r + 0.5], axis=1) - point) @ across_from)
-        anchor_score = anchor_score + np.where(along <= 1.0, 0.0, 1e3 + from_point)
-    found = []
-    for piece in range(count):
-        members = np.nonzero(which == piece)[0]
-        best = members[np.argmin(anchor_score[members])]
-        found.append((int(r[best]), int(c[best]), SNAP_DISTANCE_COST * float(from_point[members].min())))
+        along = np.abs((np.stack([c + 0.5, r + 0.5], axis=-1) - point) @ across_from)
+        score = score + np.where(along <= 1.0, 0.0, 1e3 + from_point)
+    score = np.where(local, score, np.inf)
+    minima = local & (score <= ndimage.minimum_filter(score, size=3, mode="constant", cval=np.inf))
+    found: list[tuple[int, int, float]] = []
+    taken: dict[int, list[np.ndarray]] = {}
+    for k in np.argsort(score[minima]):
+        row, col = np.nonzero(minima)[0][k], np.nonzero(minima)[1][k]
+        piece, here = int(labels[row, col]), np.array([row, col])
+        if any(np.abs(here - other).max() < 3 for other in taken.get(piece, [])):
+            continue
+        taken.setdefault(piece, []).append(here)
+        found.append((int(row + rows.start), int(col + cols.start),
+                      SNAP_DISTANCE_COST * max(0.0, float(from_point[row, col]) - 1.0)))
     found.sort(key=lambda item: item[2])
     return found[:limit]
 
@@ -528,17 +532,20 @@ def _tube_path(cost: np.ndarray, ink: np.ndarray, window: np.ndarray, *, free_st
 
 # --- cleaning the chain -------------------------------------------------------------------
 
-def remove_spikes(pixels: np.ndarray, *, closed: bool = False, max_length: int = _MAX_SPIKE
-                  ) -> tuple[np.ndarray, list[int]]:
+def remove_spikes(pixels: np.ndarray, *, closed: bool = False) -> tuple[np.ndarray, list[int]]:
     """Cut out-and-back spikes from an 8-connected pixel chain (rows, cols).
 
     A spike is where the chain runs out and comes back the same way: on both sides of a tip
     the chain's pixels are pairwise neighbours (or the same pixel) for at least two steps.
     The two legs are zipped together from the tip while they stay neighbours, and what lies
-    between the zip's ends is cut, so the chain stays 8-connected. Legs of ``max_length`` px
-    or more are left alone (the stroke really runs along the line and back).
+    between the zip's ends is cut, so the chain stays 8-connected, however long the legs (a
+    stretch of line run along and back is of no use to a marker: a 13-px out-and-back, where
+    a stroke point sat in the V between the JoSTC arm's finger and hand, failed the fit) and
+    at an open chain's ends too (a hook where the stroke's end doubles back).
 
-    Returns the kept pixels' indices into ``pixels`` (in order) and the cut spikes' tips.
+    Returns the kept pixels' indices into ``pixels`` (in order) and the tips of the spikes
+    cut that were 3 px long or more (shorter ones are the tip of a sharp corner, where a V's
+    legs share their pixels: not worth a word to the artist).
     """
     pixels = np.asarray(pixels)
     keep = list(range(len(pixels)))
@@ -554,7 +561,7 @@ def remove_spikes(pixels: np.ndarray, *, closed: bool = False, max_length: int =
         if not near(a, b):
             m += 1
             continue
-        while max(m - a, b - m) < max_length:
+        while True:
             for na, nb in ((a - 1, b + 1), (a - 1, b), (a, b + 1)):
                 inside = (nb - na < n - 2) if closed else (na >= 0 and nb < n)
                 if inside and near(na, nb):
@@ -563,7 +570,7 @@ def remove_spikes(pixels: np.ndarray, *, closed: bool = False, max_length: int =
             else:
                 break
         reach = max(m - a, b - m)
-        if reach < 2 or reach >= max_length:
+        if reach < 2:
             m += 1
             continue
         if reach >= 3:

@@ -9,12 +9,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 from scipy.spatial import cKDTree
 
-from celtex.nodes.imageio import read_image
-from celtex.nodes.scan import ink_matte
+from celtex.graph.errors import BadInput
 from celtex.nodes.fit import fit_trace
-from celtex.nodes.trace import clip_stroke, scissors_cost, trace_stroke, trace_warnings
+from celtex.nodes.imageio import read_image, write_exr
+from celtex.nodes.scan import ink_matte
+from celtex.nodes.trace import TraceNode, clip_stroke, read_traces, scissors_cost, trace_stroke, trace_warnings
 
 SHAPE = (200, 200)
 Y, X = np.mgrid[0:SHAPE[0], 0:SHAPE[1]] + 0.5  # pixel centres
@@ -349,3 +351,64 @@ def test_closed_stroke_is_traced_as_a_loop() -> None:
     assert distance.mean() < 0.3 and distance.max() < 0.6  # 0.22 / 0.50 measured
     swept = np.unwrap(np.arctan2(result.chain[:, 1] - centre[1], result.chain[:, 0] - centre[0]))
     assert abs(abs(swept[-1] - swept[0]) - 2 * np.pi) < 0.1  # once round
+
+
+# --- the node ---------------------------------------------------------------------------------
+
+class _Context:
+    """What the engine hands the trace node's compute, for one frame."""
+
+    node_path, frame, resolution = "/Graph/Trace", 1.0, (SHAPE[1], SHAPE[0])
+
+    def __init__(self, ink: Path, stage, out: Path, **params):
+        self.inputs, self._stage, self._out, self.messages = {"ink": [ink]}, stage, out, []
+        self.params = {p.name: p.default for p in TraceNode.params}
+        self.params.update(strokes="/Markers/Strokes", **params)
+
+    def stage(self):
+        return self._stage
+
+    def output(self, name: str) -> Path:
+        return self._out / f"{name}.usda"
+
+    def log(self, message: str) -> None:
+        self.messages.append(message)
+
+
+def _stroke(stage, name: str, xy, *, closed: bool = False, prefer: str | None = None) -> None:
+    curves = UsdGeom.BasisCurves.Define(stage, f"/Markers/Strokes/{name}")
+    curves.CreateTypeAttr("linear")
+    curves.CreateWrapAttr("periodic" if closed else "nonperiodic")
+    curves.CreatePointsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(float(x), float(y), 0.0) for x, y in xy]), 1.0)
+    curves.CreateCurveVertexCountsAttr().Set(Vt.IntArray([len(xy)]), 1.0)
+    if prefer is not None:
+        curves.GetPrim().CreateAttribute("celtex:prefer", Sdf.ValueTypeNames.Token).Set(prefer)
+
+
+def test_trace_node_reports_clipped_and_inkless_strokes_and_honours_prefer(tmp_path: Path) -> None:
+    coverage = _fender()
+    ink = tmp_path / "ink.exr"
+    write_exr(ink, np.concatenate([np.zeros(SHAPE + (3,)), coverage[..., None]], axis=2).astype(np.float32),
+              ["R", "G", "B", "A"])
+    stage = Usd.Stage.CreateInMemory()
+    _stroke(stage, "fender", _fender_stroke(3, OUTER), prefer="inner")
+    _stroke(stage, "cropped", np.array([[150.0, 120.0], [185.0, 110.0], [230.0, 100.0]]))  # leaves at x=200
+    _stroke(stage, "loop", np.array([[15.0, 15.0]]) + 25 * np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]]),
+            closed=True)  # no ink round it, and cut open by the image's top-left corner
+    ctx = _Context(ink, stage, tmp_path)
+    TraceNode().compute(ctx)
+
+    traces = read_traces(Usd.Stage.Open(str(tmp_path / "traces.usda")))
+    chain, closed = traces["fender"]
+    assert not closed and _arc_followed(chain) == ("inner", pytest.approx(0.5, abs=0.25))  # the stroke's own prefer
+    assert traces["cropped"][0][:, 0].max() < SHAPE[1] and not traces["loop"][1]
+    by_stroke = {m.split(":")[0]: m for m in ctx.messages}
+    assert "runs out of the 200x200 image at x=200" in by_stroke["stroke 'cropped'"]
+    loop_messages = [m for m in ctx.messages if m.startswith("stroke 'loop'")]
+    assert any("no ink near stroke points" in m and "kept as drawn" in m for m in loop_messages)
+    assert any("cut open" in m for m in loop_messages)
+
+    # A bad prefer is an error naming the stroke and the attribute.
+    _stroke(stage, "fender", _fender_stroke(3, OUTER), prefer="left")
+    with pytest.raises(BadInput, match="stroke /Markers/Strokes/fender: celtex:prefer is 'left'"):
+        TraceNode().compute(_Context(ink, stage, tmp_path))
