@@ -1,0 +1,160 @@
+"""The fit never fails a whole marker for a local kink, and says where it smoothed one (§4.2).
+
+The case from real line art: a traced fender of 1161 pixels with a 3-px out-and-back spike
+(where a stroke point sat on a sharp corner) made the drawing fit fail the frame with
+"cannot fit 1161 points within 1.0 px with up to 580 control points (largest deviation
+2.97 px, companions along the curve [] px rms)". The chains here are pixel centres along an
+analytic ellipse, so the curve's distance to the true line is known exactly.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Gf, Usd, UsdGeom, Vt
+from scipy.spatial import cKDTree
+
+from celtex.graph.errors import BadInput
+from celtex.nodes import bspline
+from celtex.nodes.fit import FitError, FitNode, fit_points, fit_trace
+from celtex.nodes.node_io import open_layer_stage
+from celtex.nodes.trace import TRACES_ROOT
+
+CENTRE, AXES = np.array([300.0, 260.0]), np.array([230.0, 170.0])
+
+
+def _ellipse(t: np.ndarray) -> np.ndarray:
+    return CENTRE + AXES * np.stack([np.cos(t), np.sin(t)], axis=1)
+
+
+def _pixel_chain(points: np.ndarray) -> np.ndarray:
+    """The 8-connected run of pixel centres a trace gives along a dense polyline."""
+    cells = np.floor(points).astype(int)
+    chain = [cells[0]]
+    for cell in cells[1:]:
+        while np.abs(cell - chain[-1]).max() > 1:
+            chain.append(chain[-1] + np.sign(cell - chain[-1]))
+        if (cell != chain[-1]).any():
+            chain.append(cell)
+    return np.array(chain) + 0.5
+
+
+def _fender_with_spike(spike_at: int = 700, height: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 1161-pixel open trace along the ellipse with an out-and-back spike of ``height`` px at
+    chain index ``spike_at``; returns (chain, the spike's tip, the clean chain)."""
+    clean = _pixel_chain(_ellipse(np.linspace(0.2, 2 * np.pi - 0.3, 40000)))[:1161 - 2 * height]
+    before, after = clean[spike_at - 1], clean[spike_at + 1]
+    normal = np.array([after[1] - before[1], before[0] - after[0]])
+    normal = np.round(normal / np.abs(normal).max())  # a pixel step across the line
+    out = [clean[spike_at] + k * normal for k in range(1, height + 1)]
+    chain = np.vstack([clean[:spike_at + 1], out, out[-2::-1], clean[spike_at:]])
+    return chain, clean[spike_at] + height * normal, clean
+
+
+def test_the_issue_case_fits_with_the_spike_smoothed_over_and_reported() -> None:
+    chain, tip, clean = _fender_with_spike()
+    assert len(chain) == 1161
+    with pytest.raises(FitError):  # the search alone cannot meet 1 px there, at any count
+        fit_points(chain, relax_kinks=False)
+    fit = fit_points(chain)
+    reference = fit_points(clean)
+    # what the line without the spike needs (12 and 13 control points measured)
+    assert len(fit.ctrl) <= len(reference.ctrl) + 2
+    (kink,) = fit.kinks
+    assert np.linalg.norm(np.subtract(kink.where, tip)) < 1.5  # 0 measured: the spike's tip
+    height = np.linalg.norm(tip - clean[700])  # 4.24 px: three diagonal steps
+    assert abs(kink.deviation - height) < 0.5  # 3.84 measured: the curve passes by the spike's base
+    first, last = kink.points
+    assert last - first + 1 <= 14  # 11 measured: the spike's 6 points and a knot span round them
+    # Everywhere else the bound holds, against the true line too.
+    samples = bspline.evaluate(fit.ctrl, np.linspace(0, 1, 20000))
+    away = np.r_[0:first, last + 1:len(chain)]
+    assert cKDTree(samples).query(chain[away])[0].max() <= 1.0  # 0.98 measured
+    exact = _ellipse(np.linspace(0.2, 2 * np.pi - 0.3, 40000))
+    truth = cKDTree(exact).query(samples[200:-200])[0]  # less the chain's cut-off end
+    assert truth.mean() < 0.15 and truth.max() < 0.6  # 0.09 / 0.44 measured
+
+
+def test_a_kink_is_reported_through_on_kink_with_place_and_words() -> None:
+    chain, tip, _ = _fender_with_spike(spike_at=300, height=4)
+    kinks = []
+    fit_trace(chain, on_kink=kinks.append)
+    (kink,) = kinks
+    text = kink.describe(1.0)
+    x, y = tip
+    assert f"near x={x:.0f}, y={y:.0f}" in text and "smoothed over" in text
+    assert f"passes {kink.deviation:.1f} px from the line" in text and 3.5 < kink.deviation < 4.5
+
+
+def test_a_failure_names_the_place_and_never_empty_companions() -> None:
+    chain, tip, _ = _fender_with_spike()
+    with pytest.raises(FitError) as caught:
+        fit_points(chain, relax_kinks=False)
+    message = str(caught.value)
+    assert "companions" not in message and "[]" not in message
+    x, y = caught.value.where
+    assert np.hypot(x - tip[0], y - tip[1]) < 1.5 and f"near x={x:.0f}, y={y:.0f}" in message
+    # Rough everywhere: not a local kink, so it still fails, saying how much and where.
+    rng = np.random.default_rng(1)
+    noisy = np.stack([np.arange(200.0), 100 + rng.normal(scale=6, size=200)], axis=1)
+    with pytest.raises(FitError, match=r"cannot fit a curve within 1 px: .* more than 10% of them, e.g. near x=\d+"):
+        fit_points(noisy)
+
+
+def test_a_closed_trace_with_a_spike_across_its_start_fits() -> None:
+    loop = _pixel_chain(_ellipse(np.linspace(0.0, 2 * np.pi, 40000)))[:-1]
+    start = loop[0]
+    normal = np.array([1.0, 0.0])  # the loop starts at its rightmost point: out to the right
+    chain = np.vstack([[start + k * normal for k in (1, 2, 3, 2, 1)], loop])
+    fit = fit_points(chain, closed=True)
+    (kink,) = fit.kinks
+    assert np.linalg.norm(np.subtract(kink.where, start + 3 * normal)) < 1.5
+    assert fit.max_error <= 1.0
+
+
+class _Context:
+    """What the engine hands the fit node's compute, for one frame."""
+
+    node_path, frame = "/Graph/FitDrawing", 1.0
+
+    def __init__(self, traces: Path, out: Path):
+        self.inputs, self._out, self.messages = {"chains": [traces]}, out, []
+        self.params = {p.name: p.default for p in FitNode.params}
+
+    def output(self, name: str) -> Path:
+        return self._out / f"{name}.usda"
+
+    def log(self, message: str) -> None:
+        self.messages.append(message)
+
+
+def _traces_layer(path: Path, traces: dict[str, np.ndarray]) -> Path:
+    """A trace node's output layer (one linear BasisCurves per stroke under /Traces)."""
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.Scope.Define(stage, TRACES_ROOT)
+    for name, chain in traces.items():
+        curve = UsdGeom.BasisCurves.Define(stage, f"{TRACES_ROOT}/{name}")
+        curve.CreateTypeAttr("linear")
+        curve.CreateWrapAttr("nonperiodic")
+        curve.CreatePointsAttr(Vt.Vec3fArray([Gf.Vec3f(float(x), float(y), 0.0) for x, y in chain]))
+        curve.CreateCurveVertexCountsAttr(Vt.IntArray([len(chain)]))
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_fit_node_fits_a_spiked_trace_and_logs_the_stroke_and_place(tmp_path: Path) -> None:
+    chain, tip, _ = _fender_with_spike()
+    ctx = _Context(_traces_layer(tmp_path / "traces.usda", {"fender": chain}), tmp_path)
+    FitNode().compute(ctx)
+    stage = open_layer_stage(tmp_path / "markers.usda")
+    assert len(stage.GetPrimAtPath("/Markers").GetChildren()) == 1
+    (message,) = ctx.messages
+    assert message.startswith("stroke 'fender': a kink near ") and f"x={tip[0]:.0f}, y={tip[1]:.0f}" in message
+
+
+def test_fit_node_failure_names_the_stroke_and_the_place(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    scribble = np.stack([np.arange(100.0, 300.0), 100 + rng.normal(scale=6, size=200)], axis=1)
+    ctx = _Context(_traces_layer(tmp_path / "traces.usda", {"hair": scribble}), tmp_path)
+    with pytest.raises(BadInput, match=r"cannot fit the trace of stroke 'hair': cannot fit a curve within 1 px.* near x=\d+"):
+        FitNode().compute(ctx)
