@@ -17,6 +17,8 @@ fitted at the fit node's defaults. Printed per set and per kind of line:
   the other line;
 * ``consistency`` — per stroke, the share of its trace on those stretches that lies on the
   one line it mostly follows (the least over the strokes is printed);
+* ``between`` — of the trace's points on doubled stretches, those on the paper (more than
+  1.5 px from every centreline), over all of them: crossing between the two lines;
 * ``fit_fail`` — traces the fit could not fit at its default max_error; ``kinks`` — fits
   that relaxed their bound at a kink.
 
@@ -88,6 +90,7 @@ def measure_stroke(coverage, cost, ink_tree, line, stroke, made_from, trace_opti
     on_own = (d_own <= ON_LINE)[doubled]
     on_other = ((d_own > ON_LINE) & (d_ink <= ON_LINE))[doubled]
     share = max(on_own.mean(), on_other.mean()) if doubled.any() else 1.0
+    between = int(np.count_nonzero(d_ink[doubled] > OFF_INK))
     try:
         kinks = []
         fit_trace(chain, on_kink=kinks.append)
@@ -95,7 +98,8 @@ def measure_stroke(coverage, cost, ink_tree, line, stroke, made_from, trace_opti
     except FitError:
         fit = "fail"
     return {"d_ink": d_ink, "d_own": d_own, "paper": float(np.mean(d_ink > OFF_INK)),
-            "switched": bool(_runs(on_own) and _runs(on_other)), "consistency": float(share), "fit": fit}
+            "switched": bool(_runs(on_own) and _runs(on_other)), "consistency": float(share), "fit": fit,
+            "between": between, "doubled_px": int(doubled.sum())}
 
 
 def _summary(rows: list[dict]) -> dict:
@@ -110,6 +114,9 @@ def _summary(rows: list[dict]) -> dict:
         "paper": round(float(np.mean([r["paper"] for r in rows])), 4),
         "paper_max": round(float(max(r["paper"] for r in rows)), 4),
         "switched": int(sum(r["switched"] for r in rows)),
+        "doubled_px": int(sum(r["doubled_px"] for r in rows)),
+        "between_px": int(sum(r["between"] for r in rows)),
+        "between_max": int(max(r["between"] for r in rows)),
         "consistency_min": round(float(min(r["consistency"] for r in rows)), 3),
         "fit_fail": int(sum(r["fit"] == "fail" for r in rows)),
         "kinks": int(sum(r["fit"] == "kink" for r in rows)),
@@ -157,14 +164,15 @@ def main() -> None:
     if not args.json:
         print(f"trace on JoSTC line art, strokes 5-8 px off, {args.seeds} per line; options {results['options'] or 'defaults'}")
         print(f"{'set':6} {'kind':8} {'n':>4} {'d_ink mean/p95/max':>20} {'d_own mean/p95/max':>20} "
-              f"{'paper':>7} {'switch':>6} {'consist':>7} {'fitfail':>7} {'kinks':>5}")
+              f"{'paper':>7} {'switch':>6} {'consist':>7} {'between':>11} {'fitfail':>7} {'kinks':>5}")
         for s in SETS:
             for kind, r in results.get(s, {}).items():
                 if not r.get("strokes"):
                     continue
                 print(f"{s:6} {kind:8} {r['strokes']:4d} {'/'.join(map(str, r['d_ink'])):>20} "
                       f"{'/'.join(map(str, r['d_own'])):>20} {r['paper']:7.4f} {r['switched']:6d} "
-                      f"{r['consistency_min']:7.3f} {r['fit_fail']:7d} {r['kinks']:5d}")
+                      f"{r['consistency_min']:7.3f} {r['between_px']:5d}/{r['doubled_px']:<5d} "
+                      f"{r['fit_fail']:7d} {r['kinks']:5d}")
     print(json.dumps(results))
 
 

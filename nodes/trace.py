@@ -8,22 +8,25 @@ ink, not an intensity edge:
 1. :func:`scissors_cost` makes a cost image that is low along ink centrelines;
 2. the stroke is clipped to the image (:func:`clip_stroke`): a character cropped by the frame
    has strokes that leave it, and the part inside is what can be traced;
-3. near each stroke point every separate line of ink within ``snap_radius`` is a candidate
-   (:func:`snap_candidates`): an artist's doubled line (a fender drawn twice, a sketchy
-   contour) offers two, a single line one;
+3. near each stroke point every line of ink within ``snap_radius`` offers a candidate, its
+   centre point nearest the stroke point (:func:`snap_candidates`): an artist's doubled
+   line (a fender drawn twice, a sketchy contour) offers two, a single line one;
 4. successive candidates are joined by the minimum-cost 8-connected path
    (``scipy.sparse.csgraph.dijkstra``) over a graph restricted to a band around the drawn
    segment, so the work per segment stays bounded and the path cannot wander to other lines;
 5. one candidate per stroke point is chosen for the whole stroke at once, by dynamic
    programming over the stroke (Viterbi): the cost of a choice is how far each chosen line
-   lies from its stroke point (:data:`SNAP_DISTANCE_COST` per px) plus how much blank paper
-   the paths between them cross (:data:`PAPER_CROSSING_COST` per px). Crossing from one line
-   of a doubled pair to the other costs the paper between them twice, so the trace follows
-   one line consistently, the one nearest the stroke overall (or, with ``prefer``, the outer
-   or the inner one), and never zig-zags across the paper between them;
-6. out-and-back spikes are cut from the chain (:func:`remove_spikes`): a stroke point on a
-   sharp corner, or on a line's overshoot past a corner, makes the path run a few pixels out
-   along the ink and back the same way, which no smooth curve can follow (§4.2).
+   lies from its stroke point (:data:`SNAP_DISTANCE_COST` per px) plus the blank paper the
+   paths between them cross (:data:`PAPER_CROSSING_COST` per px, :data:`PAPER_STRETCH_COST`
+   per stretch). Going from one line of a doubled pair to the other costs the paper between
+   them twice, so the trace follows one line consistently, the one nearest the stroke
+   overall (or, with ``prefer``, the outer or the inner one), and never zig-zags across the
+   paper between them;
+6. the path round each anchor is re-routed along the line's centre
+   (:func:`_reroute_at_anchors`), and out-and-back spikes are cut (:func:`remove_spikes`):
+   a stroke point on a sharp corner, or on a line's overshoot past a corner, made the path
+   run a few pixels out along the ink and back the same way, which no smooth curve follows
+   (§4.2).
 
 The result is a pixel chain at pixel centres, ordered from the stroke's start to its end, that
 the fit (§4.2) approximates with a B-spline. Where no ink is near, the stroke is kept as drawn;
@@ -52,9 +55,14 @@ __all__ = ["PREFERENCES", "TraceNode", "TraceResult", "clip_stroke", "define_str
 # the same edges seen from the far end (the graph is undirected).
 _FORWARD = np.array([[0, 1], [1, -1], [1, 0], [1, 1]])
 
-#: Cost per px of distance between a stroke point and a candidate line (the nearest pixel of
-#: that line's ink): which line a stroke point means. Measured on the JoSTC line art
-#: (bench/bench_trace_lineart.py); see tests/test_trace_real_ink.py for the figures.
+#: Cost per px of distance between a stroke point and a candidate line: which line a stroke
+#: point means, where the paper crossed does not decide. Measured on the 14 JoSTC frames
+#: (bench/bench_trace_lineart.py, 402 strokes 5-8 px off): 0.1 and 0.3 give the same traces;
+#: 1.0 lets the stroke's jitter pull the trace over to the other line of a doubled pair
+#: (9 switches, 11 px on the paper between, against 8 and 8; tests/test_trace.py fails at 1.0);
+#: 0 leaves the choice to the anchors' own distance term, and one clean trace took another
+#: line (15 px off its own). Before the line choice and the anchor were separated, 0.3 put
+#: anchors on the near edge of thin lines (the JoSTC arm's max error 0.45 -> 1.48 px).
 SNAP_DISTANCE_COST = 0.3
 
 #: Cost per px of distance from the stroke point of where, on the chosen line, the path is
@@ -66,7 +74,9 @@ ANCHOR_DISTANCE_COST = 0.3
 
 #: Cost per px of path off the ink (coverage below the ink threshold) between two chosen
 #: candidates, and per stretch of paper crossed: what switching between the lines of a
-#: doubled pair costs (twice: over and back).
+#: doubled pair costs (twice: over and back). Measured as above: at 0.5 per px and nothing
+#: per stretch, 21 of the 36 strokes over the rough frames' doubled lines switch line (56 px
+#: on the paper between); at 2 and 10, 8 switch, each where the two lines touch (8 px).
 PAPER_CROSSING_COST = 2.0
 PAPER_STRETCH_COST = 10.0
 
@@ -80,6 +90,7 @@ MAX_CANDIDATES = 4
 #: ``prefer`` values: the line nearest the stroke, or of a doubled line the one on the outer
 #: or the inner side of the stroke (:func:`trace_stroke`).
 PREFERENCES = ("nearest", "outer", "inner")
+
 
 @dataclass(frozen=True)
 class TraceResult:
@@ -233,7 +244,7 @@ def _stroke_at(points: np.ndarray, s: float, closed: bool) -> np.ndarray:
 def _sub_stroke(points: np.ndarray, s0: float, s1: float, closed: bool) -> tuple[np.ndarray, list[int]]:
     """The stroke between parameters s0 < s1, as points, and per segment its stroke segment index."""
     count = len(points) if closed else len(points) - 1
-    inner = [k for k in range(int(np.floor(s0)) + 1, int(np.ceil(s1)))]
+    inner = list(range(int(np.floor(s0)) + 1, int(np.ceil(s1))))
     pts = [_stroke_at(points, s0, closed)] + [points[k % len(points)] for k in inner] + [_stroke_at(points, s1, closed)]
     segments = [int(np.floor(s0)) % count] + [k % count for k in inner]
     return np.array(pts), segments
