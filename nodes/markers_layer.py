@@ -320,6 +320,10 @@ def read_strokes(stage, strokes_path: str, frame: float) -> dict[str, tuple[np.n
 
 # ------------------------------------------------------------------------------- traces
 
+#: A stroke's choice of line where the artist drew it twice: nearest (default), outer, inner.
+PREFER_ATTR = "celtex:prefer"
+
+
 def new_trace_layer(path: Path):
     """A stage for the trace stage's output at ``path``, its ``/Traces`` scope defined; add
     each stroke with :func:`write_trace`, then save its root layer."""

@@ -33,14 +33,17 @@ GRAPH_NODES = {f"/Graph/{n}" for n in ("Scan", "UvRender", "Silhouette", "FitMod
 #: CeltexOutput.sheet (contact_row v3).
 ADDED_NODES = {"/Graph/Preview", "/Graph/ContactSheet"}
 #: The upgrades of celtex's own node types the 0.1 shot needs (nodes/upgrades.py).
-NOTES = ["/Graph/Scan (scan) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into "
-         "shot.usda, graph.usda",
-         "/Graph/Silhouette (silhouette) v2 -> v3 upgraded in memory; run `celtex upgrade` to write it into "
-         "graph.usda",
-         "/Graph/Composite (composite) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into "
-         "shot.usda, graph.usda",
-         "/Graph/ContactRow (contact_row) v2 -> v4 upgraded in memory; run `celtex upgrade` to write it into "
-         "shot.usda, graph.usda"]
+def _note(node: str, type_name: str, versions: str, layers: str) -> str:
+    return f"/Graph/{node} ({type_name}) {versions} upgraded in memory; run `celtex upgrade` to write it into {layers}"
+
+
+NOTES = [_note("Scan", "scan", "v1 -> v2", "shot.usda, graph.usda"),  # flat-field scans
+         _note("Silhouette", "silhouette", "v2 -> v3", "graph.usda"),  # poles on the outline
+         _note("FitModel", "fit", "v1 -> v2", "graph.usda"),  # a local kink relaxed, not fatal
+         _note("Trace", "trace", "v2 -> v3", "graph.usda"),  # doubled lines, spikes, clipping
+         _note("FitDrawing", "fit", "v1 -> v2", "graph.usda"),
+         _note("Composite", "composite", "v1 -> v2", "shot.usda, graph.usda"),  # the preview node split off
+         _note("ContactRow", "contact_row", "v2 -> v4", "shot.usda, graph.usda")]  # the contact_sheet node
 
 
 def test_a_shot_written_by_celtex_0_1_loads_with_this_celtex():
@@ -89,10 +92,8 @@ def test_a_version_bump_upgrades_in_memory_and_celtex_upgrade_writes_it(tmp_path
     warp = shot.nodes["/Graph/Warp"]
     assert warp.type is WarpV2
     assert shot.param_value(warp, WarpV2.param("falloff"), 1) == 3.0  # the shot's own value, under v2's name
-    assert [str(n) for n in shot.upgrades] == [  # in graph order: the scan and silhouette, the warp, the rest
-        *NOTES[:2],
-        "/Graph/Warp (warp) v1 -> v2 upgraded in memory; run `celtex upgrade` to write it into shot.usda, graph.usda",
-        *NOTES[2:]]
+    assert [str(n) for n in shot.upgrades] == [*NOTES[:5], _note("Warp", "warp", "v1 -> v2", "shot.usda, graph.usda"),
+                                               *NOTES[5:]]  # in graph order
     del shot, warp
     assert _layers(folder) == before  # loading writes nothing
 
