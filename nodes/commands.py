@@ -1,5 +1,6 @@
 """celtex.nodes' subcommands of ``celtex``, added through the ``celtex.commands`` entry point
-(graph/cli.py): ``celtex markers list|preview`` (:mod:`celtex.nodes.markers_view`).
+(graph/cli.py): ``celtex markers list|preview`` (:mod:`celtex.nodes.markers_view`) and
+``celtex markers auto`` (:mod:`celtex.nodes.markers_auto`).
 
 Kept light: building the parser imports no stage; a command imports what it runs.
 """
@@ -9,20 +10,21 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def _lazy(name: str):
+def _lazy(name: str, module: str = "markers_view"):
     def run(args) -> int:
-        from celtex.nodes import markers_view
+        import importlib
 
-        return getattr(markers_view, name)(args)
+        return getattr(importlib.import_module(f"celtex.nodes.{module}"), name)(args)
 
     return run
 
 
 def add_commands(subparsers) -> None:
-    """The ``celtex.commands`` entry point: adds ``celtex markers list|preview``."""
+    """The ``celtex.commands`` entry point: adds ``celtex markers list|preview|auto``."""
     from celtex.graph.cli import add_shot_arguments
 
-    markers = subparsers.add_parser("markers", help="see a frame's model markers, strokes, traces and pairs")
+    markers = subparsers.add_parser("markers", help="see a frame's model markers, strokes, traces and pairs; "
+                                                    "guess strokes and pairs from the model")
     sub = markers.add_subparsers(dest="markers_command", required=True)
     for name, help_text, func in (
             ("list", "print the frame's model markers (selector, kind, shape, length, box), strokes and pairs", "cmd_list"),
@@ -33,3 +35,20 @@ def add_commands(subparsers) -> None:
         if name == "preview":
             p.add_argument("-o", "--output", type=Path, required=True, help="the PNG to write")
         p.set_defaults(func=_lazy(func))
+    p = add_shot_arguments(sub.add_parser(
+        "auto", help="guess strokes and pairs: each chosen model marker's curve snapped onto the ink (origin auto)",
+        description="For each frame and each chosen model marker, its own image curve is the rough stroke: it is "
+                    "snapped onto the frame's ink (the trace stage), the stretch where ink was found is kept and "
+                    "written to the markers layer as a stroke and a pair with celtex:origin = \"auto\", "
+                    "celtex:confidence (share of the curve on ink) and celtex:meanShift (px). Strokes and pairs a "
+                    "person authored are never overwritten unless --replace. The file is saved atomically, the "
+                    "previous one kept as markers.usda.bak."))
+    p.add_argument("--frames", help="frames, e.g. 1-12 or 1,3,5-8 (default: all)")
+    p.add_argument("--select", help="model marker selectors, comma separated (default: silhouette:0), "
+                                    "e.g. silhouette:0,border:u0")
+    p.add_argument("--replace", action="store_true",
+                   help="replace hand-authored pairs of the same model marker (switched off on those frames)")
+    p.add_argument("--min-found", type=float, default=0.5,
+                   help="skip a pair whose curve found ink along less than this share of it (default 0.5)")
+    p.add_argument("--warp", metavar="NODE", help="only this warp node's markers (default: every warp's)")
+    p.set_defaults(func=_lazy("cmd_auto", "markers_auto"))

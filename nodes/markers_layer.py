@@ -12,6 +12,10 @@ schemas/files/warp.md):
   under the pairs scope (:func:`define_pair`, :func:`read_pairs`, :func:`read_curve_points`),
   and the selectors that name a frame's model markers (:func:`model_selectors`,
   :func:`select_model_marker`);
+* **auto marks** — what ``celtex markers auto`` made says so (``celtex:origin = "auto"``,
+  with its per-frame confidence; :func:`mark_auto`, :func:`origin_of`), pairs are switched
+  per frame (:func:`set_pair_active`), and the markers layer is saved atomically beside a
+  backup (:func:`open_markers_file`, :func:`save_markers_file`);
 * **traces** — the trace stage's strokes snapped onto the ink, one linear ``BasisCurves``
   per stroke under ``/Traces`` (:func:`new_trace_layer`, :func:`write_trace`,
   :func:`read_traces`, :func:`read_unsnapped_segments`);
@@ -28,7 +32,9 @@ and their maths live in ``celtex.nodes.curves``; this module only moves them in 
 
 from __future__ import annotations
 
+import os
 import re
+import shutil
 
 from dataclasses import dataclass
 from pathlib import Path
@@ -533,3 +539,103 @@ def read_curve_points(stage, path: str, pairs_path: str, frame: float, what: str
     if not np.all(np.isfinite(xy)):
         raise BadInput(f"{what}: {path} has NaN or infinite points on frame {frame:g}")
     return xy, curves.GetWrapAttr().Get() == UsdGeom.Tokens.periodic
+
+
+# ------------------------------------------------------------------------ auto marks
+
+#: On a stroke or pair: who made it. ``"auto"``: ``celtex markers auto``; absent: a person.
+ORIGIN_ATTR = "celtex:origin"
+AUTO_ORIGIN = "auto"
+#: On an auto stroke, per frame: the share of the model marker's curve that found ink.
+CONFIDENCE_ATTR = "celtex:confidence"
+#: On an auto stroke, per frame: the mean distance (px) the snapped curve lies from the model's.
+MEAN_SHIFT_ATTR = "celtex:meanShift"
+ACTIVE_ATTR = "celtex:active"
+
+
+def origin_of(prim) -> str | None:
+    """A stroke's or pair's ``celtex:origin`` (``"auto"``), None where a person made it."""
+    attr = prim.GetAttribute(ORIGIN_ATTR) if prim else None
+    return str(attr.Get()) if attr and attr.HasAuthoredValue() else None
+
+
+def _set_on_frame(attr, frame: float, value, frames: Sequence[int], fill) -> None:
+    """Set ``attr`` at ``frame``; an attribute not yet time-sampled first gets a sample on
+    every frame of ``frames`` (its present value, else ``fill``), since a held sample would
+    otherwise carry this frame's value onto every other frame."""
+    if attr.GetNumTimeSamples() == 0:
+        present = attr.Get() if attr.HasAuthoredValue() else fill
+        for f in frames:
+            attr.Set(present, float(f))
+    attr.Set(value, float(frame))
+
+
+def clear_stroke_frames(stroke, frames: Sequence[int]) -> None:
+    """No points on any of ``frames`` (a stroke absent there), for a stroke about to be
+    written frame by frame with :func:`set_stroke_points`."""
+    for f in frames:
+        set_stroke_points(stroke, f, [])
+
+
+def set_pair_active(pair, frame: float, active: bool, frames: Sequence[int]) -> None:
+    """Switch a pair on or off on one frame (``celtex:active``, read by :func:`read_pairs`),
+    keeping its state on the other ``frames``."""
+    from pxr import Sdf
+
+    attr = pair.GetAttribute(ACTIVE_ATTR) or pair.CreateAttribute(ACTIVE_ATTR, Sdf.ValueTypeNames.Bool)
+    _set_on_frame(attr, frame, bool(active), frames, True)
+
+
+def mark_auto(prim, frame: float | None = None, *, confidence: float | None = None,
+              mean_shift: float | None = None, frames: Sequence[int] = ()) -> None:
+    """Mark a stroke or pair as made by ``celtex markers auto`` and, on a frame, record its
+    confidence (share of the model marker's curve on ink) and mean shift (px)."""
+    from pxr import Sdf
+
+    prim.CreateAttribute(ORIGIN_ATTR, Sdf.ValueTypeNames.String).Set(AUTO_ORIGIN)
+    for name, value in ((CONFIDENCE_ATTR, confidence), (MEAN_SHIFT_ATTR, mean_shift)):
+        if value is not None:
+            attr = prim.CreateAttribute(name, Sdf.ValueTypeNames.Float)
+            _set_on_frame(attr, frame, float(value), frames, 0.0)
+
+
+def read_auto_marks(prim, frame: float) -> tuple[float | None, float | None]:
+    """An auto stroke's (confidence, mean shift) on a frame (None where not recorded)."""
+    from pxr import Usd
+
+    out = []
+    for name in (CONFIDENCE_ATTR, MEAN_SHIFT_ATTR):
+        attr = prim.GetAttribute(name)
+        out.append(float(attr.Get(Usd.TimeCode(frame))) if attr and attr.HasAuthoredValue() else None)
+    return out[0], out[1]
+
+
+def open_markers_file(path: Path):
+    """The markers layer at ``path`` opened alone for authoring, and its stamp (size, mtime)
+    for :func:`save_markers_file` to tell whether it changed on disk meanwhile."""
+    from pxr import Usd
+
+    stat = os.stat(path)
+    return Usd.Stage.Open(str(path), Usd.Stage.LoadNone), (stat.st_size, stat.st_mtime_ns)
+
+
+def save_markers_file(stage, path: Path, stamp: tuple[int, int]) -> Path:
+    """Save an authored markers layer over ``path`` atomically (a temporary file in the same
+    folder, then a rename), the previous file kept as ``<name>.bak``; refused (OSError) if
+    the file changed on disk since :func:`open_markers_file` read it. Returns the backup."""
+    path = Path(path)
+    stat = os.stat(path)
+    if (stat.st_size, stat.st_mtime_ns) != tuple(stamp):
+        raise OSError(f"{path} changed on disk since it was read; not overwriting it (run again)")
+    backup = path.with_name(path.name + ".bak")
+    shutil.copy2(path, backup)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        if not stage.GetRootLayer().Export(str(tmp)):
+            raise OSError(f"cannot write {tmp}")
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return backup
