@@ -240,9 +240,11 @@ def auto_markers(shot, cache, frames: list[int], *, select=DEFAULT_SELECT, repla
                                         "model marker pairs with a closed stroke")
                 stroke = UsdGeom.BasisCurves.Get(stage, stroke_path)
                 if guess is None:
-                    if stroke:
+                    if stroke and ml.origin_of(stroke.GetPrim()) == ml.AUTO_ORIGIN:  # last run's guess: gone here
                         ml.set_stroke_points(stroke, frame, [])
-                        ml.set_pair_active(stage.GetPrimAtPath(pair_path), frame, False, all_frames)
+                        pair = stage.GetPrimAtPath(pair_path)
+                        if pair:
+                            ml.set_pair_active(pair, frame, False, all_frames)
                     say(f"{head}: skipped, {why}")
                     continue
                 for prim in hand:  # --replace: the hand-made pair steps aside on this frame
