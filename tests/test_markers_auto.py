@@ -140,3 +140,14 @@ def test_a_markers_file_changed_on_disk_since_it_was_read_is_not_overwritten(tmp
 def test_a_bad_selector_is_refused_naming_it(bare_ball, capsys):
     assert main(["markers", "auto", str(bare_ball), "--select", "silhouette:0,nose"]) == 2
     assert "--select: nose is no model marker selector" in capsys.readouterr().err
+
+
+def test_the_arm_shot_on_real_line_art_renders_from_auto_markers_alone(tmp_path):
+    shot = copy_sample_shot("arm", tmp_path)
+    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
+    for frame in (1, 2, 3):
+        pairs = ml.read_pairs(stage, "/Markers/Pairs", frame)
+        assert len(pairs) == 4 and all(ml.origin_of(stage.GetPrimAtPath(p.path)) == "auto" for p in pairs)
+    strokes = stage.GetPrimAtPath("/Markers/Strokes").GetChildren()
+    assert strokes and all(ml.origin_of(s) == "auto" for s in strokes)  # none drawn by hand
+    assert main(["render", str(shot), "--quiet"]) == 0
