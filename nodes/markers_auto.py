@@ -36,7 +36,7 @@ MIN_FOUND = 0.5
 #: The snap radii tried, as multiples of the trace's, until ink is found all along: a roughly
 #: posed model lies farther off the ink than an artist's rough stroke. Measured on the ball
 #: shot (its model a plain sphere, the drawing squashed and stretched): at 1x, 5 of 12 frames
-#: found ink along only 70-96 % of the silhouette; at 1.6x 2 did (84 %, 89 %); at 2.4x all
+#: found ink along only 64-94 % of the silhouette; at 1.6x 2 did (77 %, 79 %); at 2.4x all
 #: 12 found it all round.
 REACH = (1.0, 1.6, 2.4)
 DEFAULT_SELECT = ("silhouette:0",)
@@ -90,8 +90,9 @@ def auto_stroke(coverage: np.ndarray, marker: MarkerCurve, *, cost: np.ndarray |
     The marker's curve, sampled every ``spacing`` px, is the rough stroke for
     :func:`~celtex.nodes.trace.trace_stroke` (``trace_options`` go to it). Of the trace,
     the longest run of snapped points is kept (the whole loop when a closed marker found ink
-    all round); it is resampled every ``spacing`` px as the stroke. ``found`` is the length
-    on ink over the marker's length; ``mean_shift`` the mean distance of the kept trace from
+    all round); it is resampled every ``spacing`` px as the stroke. ``found`` is the share of
+    the rough stroke's (evenly spaced) segments that snapped onto ink inside the image;
+    ``mean_shift`` the mean distance of the kept trace from
     the marker's curve. None when no ink was found at all.
 
     The trace is tried with ``snap_radius`` times each factor of ``reach`` in turn (the band
