@@ -1,4 +1,9 @@
-"""Shared fixtures: the real test material in ../shared/testdata (skipped when absent)."""
+"""Shared fixtures: the real test material in ../shared/testdata.
+
+Where that folder is missing, the tests that read it skip, saying why; under CI (the
+environment variable ``CI`` set, as every CI service sets it) they fail instead, so a CI run
+that lost its test material cannot pass. ``CELTEX_TESTDATA`` points elsewhere.
+"""
 
 import os
 import sys
@@ -7,14 +12,17 @@ from pathlib import Path
 import pytest
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
-TESTDATA = PROJECT_ROOT.parent / "shared" / "testdata"
+TESTDATA = Path(os.environ.get("CELTEX_TESTDATA") or PROJECT_ROOT.parent / "shared" / "testdata")
 
 
 @pytest.fixture
 def testdata() -> Path:
-    """The folder of real files nobody here made; skips the test when it is absent."""
+    """The folder of real files nobody here made; skips the test when it is absent (fails under CI)."""
     if not TESTDATA.is_dir():
-        pytest.skip(f"real test material not found at {TESTDATA} (it lives beside the project, in shared/testdata)")
+        why = f"real test material not found at {TESTDATA} (it lives beside the project, in shared/testdata)"
+        if os.environ.get("CI"):
+            pytest.fail(f"{why}; CI is set, so this is a failure, not a skip")
+        pytest.skip(why)
     return TESTDATA
 
 # The engine's tests use toy node types from tests/toy_nodes.py, registered the way a
