@@ -63,6 +63,17 @@ def test_frame_invariant_nodes_run_once_per_shot(shot, capsys):
     assert all(statuses[f, "Sum"] == "computed" for f in range(1, 5))  # frame-varying
 
 
+def test_a_frame_varying_node_runs_every_frame_even_when_nothing_it_reads_varies(tmp_path, capsys):
+    """Source2 holds one value on every frame: it runs once for the shot, while Sum, a
+    frame-varying type, still gets a key and a result of its own per frame."""
+    shot = write_toy_shot(tmp_path / "shot", frames=4, samples={f: 10.0 for f in range(1, 5)})
+    statuses = explain(shot, capsys)
+    assert [statuses[f, "Source2"] for f in range(1, 5)] == ["computed", "shared", "shared", "shared"]
+    assert all(statuses[f, "Sum"] == "computed" for f in range(1, 5))
+    out = [json.loads((shot.parent / f"render/toy.{f:04d}.json").read_text())["value"] for f in range(1, 5)]
+    assert out == [3 * 2 + 10 + f for f in range(1, 5)]
+
+
 def test_one_time_sample_recomputes_only_that_frame_downstream(shot, capsys):
     explain(shot, capsys)
     graph = shot.parent / "graph.usda"
@@ -117,6 +128,25 @@ def test_damaged_entry_is_recomputed_never_returned(shot, capsys):
     assert verify_cache(cache_root) == 10
     for f in range(1, 5):
         json.loads((shot.parent / f"render/toy.{f:04d}.json").read_text())
+
+
+def test_an_entry_damaged_in_place_at_the_same_size_is_recomputed_never_returned(shot, capsys):
+    """Its size still matches the manifest: only the content digest can tell."""
+    explain(shot, capsys)
+    cache_root = shot.parent / ".celtex" / "cache"
+    victim = sorted((cache_root / "toy_sum").glob("*.data.json"))[0]
+    good = victim.read_bytes()
+    frame = (int(json.loads(good)["value"]) - 3 * 2) // 11  # its value is 3 * 2 + 10 f + f
+    damaged = good.replace(b'"pad": "x', b'"pad": "y', 1)
+    assert len(damaged) == len(good) and damaged != good
+    victim.write_bytes(damaged)
+    statuses = explain(shot, capsys)
+    assert [k for k, s in statuses.items() if s == "computed"] == [(frame, "Sum")]
+    assert verify_cache(cache_root) == 10
+    assert victim.read_bytes() == good  # recomputed into place
+    quarantined = list((cache_root / ".quarantine" / "toy_sum").rglob(victim.name))
+    assert [p.read_bytes() for p in quarantined] == [damaged]  # moved aside, not deleted
+    assert json.loads((shot.parent / f"render/toy.{frame:04d}.json").read_text())["value"] == 3 * 2 + 11 * frame
 
 
 def test_failing_frame_names_node_and_frame_and_other_frames_complete(tmp_path, capsys):
@@ -243,3 +273,42 @@ def test_cache_info_and_gc_clear_debris(shot, capsys):
     assert re.search(r"toy_sum +4 entries", capsys.readouterr().out)
     assert main(["cache", "gc", "--cache", str(cache_root)]) == 0
     assert not debris.exists() and verify_cache(cache_root) == 10
+
+
+def test_cache_gc_older_than_deletes_the_unused_entries_and_keeps_the_rest(shot, capsys):
+    """``cache gc --older-than DAYS`` deletes the entries whose manifest was last read more
+    than DAYS ago (manifest first, then files); recently used entries, a running render's
+    young temporary files and a commit's young outputs stay; a later render recomputes
+    exactly what was deleted."""
+    explain(shot, capsys)
+    cache_root = shot.parent / ".celtex" / "cache"
+    now = time.time()
+    sums = sorted((cache_root / "toy_sum").glob(f"*{MANIFEST}"))
+    assert len(sums) == 4
+    ages = {sums[0]: 10, sums[1]: 6, sums[2]: 4}  # days since last read; sums[3] was read just now
+    for manifest, days in ages.items():
+        os.utime(manifest, (now - days * 86400, manifest.stat().st_mtime))
+    young_tmp = cache_root / "toy_sum" / f"{TMP_PREFIX}running.data.json"
+    young_orphan = cache_root / "toy_sum" / f"{'f' * 32}.data.json"  # committing: no manifest yet
+    for path in (young_tmp, young_orphan):
+        path.write_text("being written")
+    by_frame = {}
+    for manifest in sums:
+        key = manifest.name[: -len(MANIFEST)]
+        by_frame[manifest] = (int(json.loads((cache_root / "toy_sum" / f"{key}.data.json").read_text())["value"]) - 6) // 11
+    capsys.readouterr()
+    assert main(["cache", "gc", "--cache", str(cache_root), "--older-than", "5"]) == 0
+    assert "2 entries" in capsys.readouterr().out
+    for manifest in sums:
+        key = manifest.name[: -len(MANIFEST)]
+        left = sorted(p.name for p in (cache_root / "toy_sum").glob(f"{key}.*"))
+        if ages.get(manifest, 0) > 5:
+            assert left == [], left
+        else:
+            assert left == [f"{key}.data.json", f"{key}.frame.json", f"{key}{MANIFEST}"], left
+    assert young_tmp.exists() and young_orphan.exists()
+    assert verify_cache(cache_root) == 10 - 2
+    young_orphan.unlink()
+    deleted = {by_frame[m] for m, days in ages.items() if days > 5}
+    assert recomputed(explain(shot, capsys)) == {(f, "Sum") for f in deleted}
+    assert verify_cache(cache_root) == 10

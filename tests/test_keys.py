@@ -34,11 +34,13 @@ def _perturbed(p):
     raise AssertionError(f"no perturbation for {p.type}")
 
 
-def _key(node_type, tmp_path: Path, perturb: str | None) -> str:
+def _key(node_type, tmp_path: Path, perturb: str | None, *, path: str = "/N", frame: float = 1.0) -> str:
+    """The key of a ``node_type`` node at prim ``path`` on ``frame``, every parameter at its
+    default (or its :func:`_perturbed` value for ``perturb``), nothing animated."""
     stage = Usd.Stage.CreateInMemory()
     for name, value in (("A", 1.0), ("B", 2.0)):
         stage.DefinePrim(f"/{name}", "Xform").CreateAttribute("weight", Sdf.ValueTypeNames.Float).Set(value)
-    prim = stage.DefinePrim("/N")
+    prim = stage.DefinePrim(path)
     prim.CreateAttribute("node:type", Sdf.ValueTypeNames.Token).Set(node_type.name)
     for n, text in (("a.txt", "one"), ("b.txt", "two")):
         (tmp_path / n).write_text(text)
@@ -51,10 +53,10 @@ def _key(node_type, tmp_path: Path, perturb: str | None) -> str:
                 Sdf.AssetPath(str(tmp_path / ("b.txt" if changed else "a.txt"))))
         elif changed:
             prim.CreateAttribute(f"inputs:{p.name}", Sdf.ValueTypeNames.Find(p.type)).Set(_perturbed(p))
-    shot = Shot(tmp_path / "shot.usda", stage, [1], (8, 8), tmp_path, {}, [])
-    node = Node("/N", node_type, prim)
+    shot = Shot(tmp_path / "shot.usda", stage, [1, 2], (8, 8), tmp_path, {}, [])
+    node = Node(path, node_type, prim)
     upstream = {i.name: [("1" if i.name == perturb else "0") * 32 + ":out"] for i in node_type.inputs}
-    ingredients, _ = node_ingredients(shot, node, 1.0, upstream,
+    ingredients, _ = node_ingredients(shot, node, frame, upstream,
                                       lambda path: hashlib.sha256(path.read_bytes()).hexdigest())
     return hash_ingredients(ingredients)
 
@@ -69,4 +71,14 @@ def test_every_parameter_and_input_changes_the_key(node_type, name, tmp_path):
 
 @pytest.mark.parametrize("node_type", registry().types(), ids=lambda t: t.name)
 def test_the_key_is_stable_and_ignores_the_prim_path(node_type, tmp_path):
-    assert _key(node_type, tmp_path, None) == _key(node_type, tmp_path, None)
+    key = _key(node_type, tmp_path, None)
+    assert _key(node_type, tmp_path, None) == key
+    assert _key(node_type, tmp_path, None, path="/Graph/Layers/Other") == key  # name and place do not count
+
+
+@pytest.mark.parametrize("node_type", registry().types(), ids=lambda t: t.name)
+def test_the_frame_enters_the_key_only_of_a_frame_varying_type(node_type, tmp_path):
+    """Nothing the node reads varies in time here: only a frame-varying type's key changes
+    with the frame (DESIGN.md: a frame-invariant node has one key per shot)."""
+    same = _key(node_type, tmp_path, None, frame=1.0) == _key(node_type, tmp_path, None, frame=2.0)
+    assert same != node_type.frame_varying

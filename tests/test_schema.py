@@ -49,3 +49,23 @@ def test_every_builtin_parameter_default_is_in_the_schema():
                 assert list(value) == list(expected), (t.name, p.name)
             else:
                 assert value == expected, (t.name, p.name)
+
+
+def test_schema_check_fails_on_a_drifted_or_missing_schema_and_rewrites_nothing(tmp_path, capsys):
+    from celtex.graph.cli import main
+
+    assert main(["schema", "--out", str(tmp_path)]) == 0
+    usda, plug = tmp_path / "generatedSchema.usda", tmp_path / "plugInfo.json"
+    assert usda.read_text() == (SCHEMA_DIR / "generatedSchema.usda").read_text()
+    assert main(["schema", "--check", "--out", str(tmp_path)]) == 0
+    assert "schema up to date" in capsys.readouterr().out
+    drifted = usda.read_text().replace("uniform int2 resolution = (512, 512)", "uniform int2 resolution = (640, 480)")
+    assert drifted != usda.read_text()
+    usda.write_text(drifted)
+    assert main(["schema", "--check", "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert f"schema out of date: {usda}; run `celtex schema`" in err and str(plug) not in err
+    assert usda.read_text() == drifted  # --check only checks
+    plug.unlink()
+    assert main(["schema", "--check", "--out", str(tmp_path)]) == 1
+    assert str(plug) in capsys.readouterr().err
