@@ -254,6 +254,104 @@ def test_fast_path_matches_reference_on_six_pairs(bent_carpet):
     assert np.abs(q["fast"] - q["reference"]).max() < 1e-6 * extent
 
 
+# --- what ε, f and w_i of eqs. (3)–(4) do (§5.2, §6.1) ------------------------------------------
+#
+# Two pairs on a flat carpet seen from straight in front of its middle: border u=0 drawn where
+# it is (A), border u=1 drawn moved by SHIFT (B). Each q_A(t) is then p and each q_B(t) is
+# p + SHIFT (eq. 1), so eq. (4) moves every point by exactly share * SHIFT, with share =
+# w_B ∫c_B / (w_A ∫c_A + w_B ∫c_B): what ε, f and w_i set. The view is mirror-symmetric
+# about u = 0.5, so there both markers are equally far and the share is w_B / (w_A + w_B).
+
+SHIFT = np.array([6.0, -4.0])
+ROWS = np.linspace(0.1, 0.9, 9)  # v of the points looked at, away from the corners
+
+
+def _two_borders(weight_a=1.0, weight_b=1.0):
+    camera = floor_camera()
+    curves = {c.name: c for c in floor_curves()}
+    return camera, [marker_pair(curves["border u=0"], camera, identity, weight=weight_a),
+                    marker_pair(curves["border u=1"], camera, lambda xy: xy + SHIFT, weight=weight_b)]
+
+
+def _share(u: float, weights=(1.0, 1.0), **options) -> np.ndarray:
+    """B's share of the warp at the points (u, ROWS) of the carpet; asserts they move along SHIFT."""
+    camera, pairs = _two_borders(*weights)
+    P = floor_carpet(np.full_like(ROWS, u), ROWS)
+    xy, _ = camera.project(P)
+    moved = warp_screen_points(xy, P, pairs, **options) - xy
+    across = np.abs(moved @ [-SHIFT[1], SHIFT[0]]) / np.linalg.norm(SHIFT)
+    assert across.max() < 1e-5  # measured at most 7.6e-7 px
+    return moved @ SHIFT / (SHIFT @ SHIFT)
+
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_a_pair_s_weight_sets_its_share_of_the_warp(method):
+    """Eq. (4): where both markers are equally far, B's share is w_B / (w_A + w_B)."""
+    for weights in [(1.0, 1.0), (1.0, 3.0), (3.0, 1.0), (5.0, 15.0)]:
+        share = _share(0.5, weights, method=method)
+        # measured: within 2.4e-8 (fast, float32 weights) and 4e-14 (reference) of the ratio
+        np.testing.assert_allclose(share, weights[1] / sum(weights), rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_weights_share_the_warp_between_pairs_on_one_model_marker(ball, method):
+    """Two pairs on the same silhouette, one drawn in place and one moved: every vertex moves
+    by w_B / (w_A + w_B) of the move, whatever its distances (they are the same for both)."""
+    camera, mesh, silhouette, _, _ = ball
+    xy, _ = camera.project(mesh.points)
+    for weights in [(1.0, 3.0), (2.0, 1.0)]:
+        pairs = [marker_pair(silhouette, camera, identity, samples=128, weight=weights[0], **BALL_ST),
+                 marker_pair(silhouette, camera, lambda p: p + SHIFT, samples=128, weight=weights[1], **BALL_ST)]
+        moved = warp_screen_points(xy, mesh.points, pairs, method=method) - xy
+        # measured: within 6.2e-6 px (fast, float32 weights) and 7e-13 px (reference) of the weighted move
+        assert np.abs(moved - weights[1] / sum(weights) * SHIFT).max() < 3e-5
+
+
+def test_marker_point_weights_share_the_warp():
+    """Eq. (4) with two §6.3 marker points on one model point: every point moves by the
+    weighted mean of their two moves."""
+    camera, mesh = ball_camera(), ball_mesh(24, 12)
+    xy, _ = camera.project(mesh.points)
+    moves = np.array([[12.0, -7.0], [-4.0, 9.0]])
+    points = [MarkerPointSamples(name=f"pin {i}", model_xy=xy[40], model_P=mesh.points[40], drawing_xy=xy[40] + move,
+                                 weight=w) for i, (move, w) in enumerate(zip(moves, (1.0, 3.0)))]
+    for method in ("fast", "reference"):
+        moved = warp_screen_points(xy, mesh.points, points, method=method) - xy
+        assert np.abs(moved - (moves[0] + 3.0 * moves[1]) / 4.0).max() < 1e-5  # measured 7e-7 px (fast)
+
+
+def test_small_epsilon_interpolates_and_large_epsilon_smooths():
+    """§6.1: "If ε is large, the warp is smoother. If ε is small, the warp is more precise."
+    At ε = 1e-4 each border follows its own drawing; as ε grows every share moves towards
+    the uniform 1/2 (the spread across the sheet shrinks), and at ε = 1e6 the weights c_i(t)
+    are all but equal and every point moves by half the shift."""
+    epsilons = [1e-4, 1e-2, 1.0, 1e6]
+    shares = {u: np.array([_share(u, epsilon=e) for e in epsilons]) for u in (0.0, 0.25, 0.5, 0.75, 1.0)}
+    # measured at ε = 1e-4: on B 0.99942 .. 0.99962, on A 0.00038 .. 0.00058
+    assert shares[1.0][0].min() > 0.998 and shares[0.0][0].max() < 0.002
+    for u in (0.0, 0.25):
+        assert np.all(np.diff(shares[u], axis=0) > 0), u  # measured at u = 0: 0.0005, 0.009, 0.19, 0.5
+    for u in (0.75, 1.0):
+        assert np.all(np.diff(shares[u], axis=0) < 0), u
+    spread = [np.ptp([shares[u][k] for u in shares]) for k in range(len(epsilons))]
+    assert np.all(np.diff(spread) < 0), spread
+    assert max(np.abs(shares[u][-1] - 0.5).max() for u in shares) < 1e-5  # measured 1.1e-6
+    np.testing.assert_allclose(shares[0.5], 0.5, atol=1e-6)  # equally far: 1/2 whatever ε
+
+
+def test_large_f_leaves_distant_markers_almost_no_influence():
+    """§6.1: "If f is large, distant points will have almost no influence." A point a
+    quarter of the way across is pulled by the far border less and less as f grows; midway
+    both pull equally whatever f."""
+    falloffs = [0.25, 1.0, 2.0, 3.0, 5.0]
+    quarter = np.array([_share(0.25, f=f) for f in falloffs])
+    assert np.all(np.diff(quarter, axis=0) < 0)
+    # measured: the far border's share is at most 0.456, 0.320, 0.166, 0.072, 0.0098
+    assert quarter[0].min() > 0.4 and quarter[-1].max() < 0.02
+    for f in falloffs:
+        np.testing.assert_allclose(_share(0.5, f=f), 0.5, atol=1e-6)
+
+
 # --- §6.3 marker points -----------------------------------------------------------------------
 
 def test_marker_points_alone_translate_and_pull_their_point():

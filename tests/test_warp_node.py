@@ -48,11 +48,11 @@ class Context:
 
     node_path = "/Graph/Warp"
 
-    def __init__(self, stage, inputs: dict[str, list[Path]], out: Path, frame: float = 1.0):
+    def __init__(self, stage, inputs: dict[str, list[Path]], out: Path, frame: float = 1.0, **params):
         self._stage, self.inputs, self._out, self.frame = stage, inputs, out, frame
         self.resolution = (WIDTH, HEIGHT)
         self.params = {p.name: p.default for p in WarpNode.params}
-        self.params.update(model="/Model/Mesh", camera="/Camera", pairs="/Markers/Pairs")
+        self.params.update(model="/Model/Mesh", camera="/Camera", pairs="/Markers/Pairs", **params)
 
     def stage(self):
         return self._stage
@@ -131,12 +131,13 @@ class Scene:
                              model_markers=self.model_markers, drawing_markers=drawing, mesh=self.mesh,
                              camera=self.camera, samples=256, periodic=(False, False))
 
-    def warp(self) -> tuple[np.ndarray, np.ndarray]:
-        """Run the node; the (V, 2) screen points of the plane's vertices before and after."""
+    def warp(self, **params) -> tuple[np.ndarray, np.ndarray]:
+        """Run the node (``params`` over the defaults); the (V, 2) screen points of the plane's
+        vertices before and after."""
         self.stage.GetRootLayer().Save()
         out = self.root / "out"
         out.mkdir(exist_ok=True)
-        WarpNode().compute(Context(self.stage, self.layers(), out))
+        WarpNode().compute(Context(self.stage, self.layers(), out, **params))
         over = Usd.Stage.Open(str(out / "mesh.usda"))
         warped = np.asarray(UsdGeom.Mesh.Get(over, "/Model/Mesh").GetPointsAttr().Get(1.0), dtype=np.float64)
         before = self.mesh.source_points()
@@ -148,10 +149,10 @@ def scene(tmp_path) -> Scene:
     return Scene(tmp_path)
 
 
-def add_fold(scene: Scene, shift=SHIFT) -> None:
+def add_fold(scene: Scene, shift=SHIFT, weight: float = 1.0) -> None:
     """The extra marker: a curve in st under the pairs scope, drawn ``shift`` px aside."""
     _curve(scene.stage, "/Markers/Pairs/Extra/fold", FOLD)
-    _pair(scene.stage, "fold", "st:/Markers/Pairs/Extra/fold", "/Markers/Strokes/fold")
+    _pair(scene.stage, "fold", "st:/Markers/Pairs/Extra/fold", "/Markers/Strokes/fold", weight)
     scene.add_drawing("fold", scene.project(plane_point(st_line(FOLD[0], FOLD[-1]))) + shift)
 
 
@@ -162,7 +163,7 @@ def test_an_extra_marker_lifted_and_projected_lands_on_the_plane_s_analytic_proj
     expected = scene.project(plane_point(fold.model_st))
     error = np.linalg.norm(fold.model_xy - expected, axis=1)
     print(f"extra marker vs analytic projection: max {error.max():.2e} px over {len(error)} samples")
-    assert error.max() < 0.5
+    assert error.max() < 1e-5  # measured 1.05e-6 px: float32 st in the curve prim
     np.testing.assert_allclose(fold.model_P, plane_point(fold.model_st), atol=1e-9)
     # the samples run the whole curve, end to end, along u = 0.5
     np.testing.assert_allclose(fold.model_st[[0, -1]], FOLD[[0, -1]], atol=1e-9)
@@ -181,14 +182,45 @@ def test_an_extra_pair_drawn_a_few_pixels_aside_moves_the_vertices_near_it_by_th
     far = np.linalg.norm(moved[on_border], axis=1)
     print(f"fold vertices: |moved - shift| max {along.max():.3f} px of a {shift:.2f} px shift; "
           f"border vertices: moved max {far.max():.3f} px, mean {far.mean():.3f} px")
-    assert along.max() < 0.15 * shift
-    assert far.max() < 0.1 * shift
+    assert along.max() < 0.17  # px; measured 0.085
+    assert far.max() < 0.2  # px; measured 0.106
     # and between the fold and the side borders the move falls off steadily, on both sides
     middle = np.abs(st[:, 1] - 0.5) < 1e-9
     for side in (st[:, 0] >= 0.5 - 1e-9, st[:, 0] <= 0.5 + 1e-9):
         row = middle & side
         profile = np.linalg.norm(moved[row], axis=1)[np.argsort(np.abs(st[row, 0] - 0.5))]
         assert np.all(np.diff(profile) < 0), profile
+
+def _fold_effect(root: Path, weight: float = 1.0, **params) -> tuple[float, float, float]:
+    """A fresh scene with the fold pair (weight ``weight``) warped by the node with ``params``:
+    how far the fold's vertices miss the shift, how far the borders move, and how far the
+    vertex (u, v) = (0.25, 0.5), between the fold and the left border, moves (px)."""
+    root.mkdir()
+    scene = Scene(root)
+    add_fold(scene, weight=weight)
+    before, after = scene.warp(**params)
+    moved = after - before
+    st = scene.mesh.st[np.argsort(scene.mesh.source_point)]
+    on_fold = (np.abs(st[:, 0] - 0.5) < 1e-9) & (st[:, 1] > 0.3 + 1e-9) & (st[:, 1] < 0.7 - 1e-9)
+    on_border = np.minimum(st, 1 - st).min(axis=1) < 1e-9
+    between = int(np.argmin(np.linalg.norm(st - [0.25, 0.5], axis=1)))
+    return (float(np.linalg.norm(moved[on_fold] - SHIFT, axis=1).max()),
+            float(np.linalg.norm(moved[on_border], axis=1).max()), float(np.linalg.norm(moved[between])))
+
+
+def test_the_node_s_pair_weight_epsilon_and_f_change_the_warp_as_the_paper_says(tmp_path):
+    """Through the node, as authored: a heavier fold pair (celtex:weight, eq. 4) pulls its
+    vertices closer to its drawing and drags the borders more; a larger ε (§6.1) makes the
+    warp less precise; a larger f fades the far borders' pull, leaving the nearest markers
+    (the fold, the left border) to share the vertex between them."""
+    miss, border, between = _fold_effect(tmp_path / "default")  # measured 0.085, 0.106, 1.52 px
+    heavy_miss, heavy_border, _ = _fold_effect(tmp_path / "heavy", weight=4.0)  # measured 0.022, 0.387
+    assert heavy_miss < 0.5 * miss and heavy_border > 2 * border
+    smooth_miss, _, _ = _fold_effect(tmp_path / "smooth", epsilon=1e-2)  # measured 1.24
+    assert smooth_miss > 5 * miss
+    moves = [between] + [_fold_effect(tmp_path / f"f{f}", f=f)[2] for f in (1.5, 5.0)]  # measured 1.21, 1.93
+    assert moves[1] < moves[0] - 0.15 < moves[2] - 0.3, moves
+
 
 def test_without_extra_markers_the_identity_borders_leave_the_plane_in_place(scene):
     before, after = scene.warp()
@@ -208,9 +240,9 @@ def test_a_marker_point_pins_its_vertex_to_the_drawing_point(scene):
     miss = np.linalg.norm(after[vertex] - target)
     print(f"marker point: vertex lands {miss:.4f} px from its drawing point (moved "
           f"{np.linalg.norm(after[vertex] - before[vertex]):.3f} px)")
-    assert miss < 0.1
+    assert miss < 0.06  # measured 0.029 px
     on_border = (np.minimum(st, 1 - st).min(axis=1) < 1e-9)
-    assert np.linalg.norm(after[on_border] - before[on_border], axis=1).max() < 0.5
+    assert np.linalg.norm(after[on_border] - before[on_border], axis=1).max() < 0.5  # measured 0.24 px
 
 
 @pytest.mark.parametrize("model, points, message", [
