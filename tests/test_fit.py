@@ -36,17 +36,44 @@ def _distances(curve_pts, truth_pts):
     return np.concatenate([cKDTree(truth_pts).query(curve_pts)[0], cKDTree(curve_pts).query(truth_pts)[0]])
 
 
+def _scores(d: np.ndarray) -> tuple[float, float]:
+    return float(np.sqrt(np.mean(d**2))), float(d.max())
+
+
+def test_the_raw_pixel_corners_fail_the_fit_bounds(sphere_case):
+    """The staircase of pixel corners itself, unfitted, against the conic: what a fit must
+    beat, and does below (the bounds there are tighter than these scores)."""
+    _, _, chain, truth = sphere_case
+    rms, worst = _scores(_distances(chain.xy, truth))
+    assert rms > 0.35 and worst > 0.65  # measured rms 0.40, max 0.70 at 512² and 2048²
+
+
 def test_fitted_silhouette_matches_the_analytic_conic(sphere_case):
+    """The model marker (image curve with its st and P companions, whose count the pole
+    drives) lies on the conic far closer than its pixel corners do."""
     camera, sphere, chain, truth = sphere_case
     radius = 0.5 * np.ptp(truth[:, 0])
     assert radius == pytest.approx(150 * camera.width / 512, rel=0.02)
     marker = fit_chain(chain, periodic=sphere.periodic)
     assert marker.closed and marker.label == "silhouette"
-    d = _distances(marker.sample(40000), truth)
-    rms, worst = np.sqrt(np.mean(d**2)), d.max()
+    rms, worst = _scores(_distances(marker.sample(40000), truth))
     print(f"{camera.width}²: radius {radius:.0f} px, {marker.n_control} control points, rms {rms:.3f} px, max {worst:.3f} px")
-    assert rms < 0.5
-    assert worst < 1.5
+    assert rms < 0.07  # measured 0.023 (512²), 0.034 (2048²); the raw corners 0.40
+    assert worst < 0.15  # measured 0.060, 0.077; the raw corners 0.70
+
+
+def test_image_curve_fitted_to_its_error_bound_matches_the_analytic_conic(sphere_case):
+    """The image curve alone, with as few control points as max_error = 1 px allows: its
+    largest deviation from its data is what sets the count, so it must still lie on the
+    conic well inside the staircase (a bound on the rms deviation instead lets 5-6 control
+    points through, 0.8-1.3 px off the conic)."""
+    camera, _, chain, truth = sphere_case
+    found = fit_points(chain.xy, closed=True, max_error=1.0)
+    t = np.linspace(0.0, 1.0, 40000, endpoint=False)
+    rms, worst = _scores(_distances(bspline.evaluate(found.ctrl, t, closed=True), truth))
+    print(f"{camera.width}²: image curve alone, {len(found.ctrl)} control points, rms {rms:.3f} px, max {worst:.3f} px")
+    assert rms < 0.3  # measured 0.215 (512², 6 control points), 0.195 (2048², 9)
+    assert worst < 0.6  # measured 0.330, 0.454; the raw corners 0.70
 
 
 def test_control_point_count_is_near_the_smallest_that_meets_the_bound(sphere_case):
@@ -75,9 +102,9 @@ def test_sphere_marker_lies_on_the_surface_at_its_uv(sphere_case):
     t = bspline.uniform_parameters(2000, closed=True)
     st = marker.evaluate_st(t)
     projected, _ = camera.project(sphere.point(np.mod(st[:, 0], 1.0), st[:, 1]))
-    assert np.max(np.linalg.norm(projected - marker.evaluate(t), axis=1)) < 1.0
+    assert np.max(np.linalg.norm(projected - marker.evaluate(t), axis=1)) < 1.0  # measured 0.58 px
     projected_P, _ = camera.project(marker.evaluate_P(t))
-    assert np.max(np.linalg.norm(projected_P - marker.evaluate(t), axis=1)) < 1.0
+    assert np.max(np.linalg.norm(projected_P - marker.evaluate(t), axis=1)) < 1.0  # measured 0.49 px
 
 
 @pytest.fixture(scope="module")
@@ -102,13 +129,17 @@ def test_rectangle_borders_fit_their_projected_edges(rectangle_case):
         (u0, v0), (u1, v1) = ends[marker.label]
         corners, _ = camera.project(rect.point(np.array([u0, u1]), np.array([v0, v1])))
         d = _segment_distance(marker.sample(2000), corners[0], corners[1])
-        assert np.sqrt(np.mean(d**2)) < 0.5, marker.label
-        assert d.max() < 1.5, marker.label
+        # measured over the four: rms at most 0.114 px (the raw corners 0.30 .. 0.41)
+        assert np.sqrt(np.mean(d**2)) < 0.2, marker.label
+        # the open fit interpolates its end points, pixel corners as far off as the staircase:
+        # measured at most 0.60 px there, 0.372 px away from the last 3 % (the raw corners 0.51 .. 0.70)
+        assert d.max() < 0.75, marker.label
+        assert d[60:-60].max() < 0.45, marker.label
         # the marker lies on the surface where its st says
         t = np.linspace(0, 1, 500)
         st = marker.evaluate_st(t)
         projected, _ = camera.project(rect.point(st[:, 0], st[:, 1]))
-        assert np.max(np.linalg.norm(projected - marker.evaluate(t), axis=1)) < 1.0, marker.label
+        assert np.max(np.linalg.norm(projected - marker.evaluate(t), axis=1)) < 1.0, marker.label  # measured 0.71
 
 
 def test_bent_sheet_markers_lie_on_the_surface_at_their_uv():
@@ -122,7 +153,7 @@ def test_bent_sheet_markers_lie_on_the_surface_at_their_uv():
         marker = fit_chain(chain, periodic=sheet.periodic)
         st = marker.evaluate_st(t)
         projected, _ = camera.project(sheet.point(st[:, 0], st[:, 1]))
-        assert np.max(np.linalg.norm(projected - marker.evaluate(t), axis=1)) < 1.0, marker.label
+        assert np.max(np.linalg.norm(projected - marker.evaluate(t), axis=1)) < 1.0, marker.label  # measured 0.71
 
 
 def test_drawing_traces_fit_open_and_closed():
@@ -133,13 +164,15 @@ def test_drawing_traces_fit_open_and_closed():
     assert marker.label == "drawing" and marker.st is None and not marker.closed
     np.testing.assert_allclose(marker.evaluate([0.0, 1.0]), stroke[[0, -1]], atol=1e-3)  # ends kept
     exact = np.stack([x + 0.5, 120.5 + 40 * np.sin(x / 45.0)], axis=1)
-    assert cKDTree(marker.sample(5000)).query(exact)[0].max() < 1.0
+    assert cKDTree(marker.sample(5000)).query(exact)[0].max() < 0.4  # measured 0.28 px; the rounded stroke 0.50
     a = np.linspace(0, 2 * np.pi, 400, endpoint=False)
     ellipse = np.round(np.stack([200 + 90 * np.cos(a), 150 + 50 * np.sin(a)], axis=1))
     loop = fit_trace(ellipse, closed=True, max_error=1.0)
     assert loop.closed
     exact = np.stack([200 + 90 * np.cos(a), 150 + 50 * np.sin(a)], axis=1)
-    assert cKDTree(loop.sample(5000)).query(exact)[0].max() < 1.0
+    d = cKDTree(loop.sample(5000)).query(exact)[0]
+    assert np.sqrt(np.mean(d**2)) < 0.38  # measured 0.33 px; the rounded points 0.42
+    assert d.max() < 0.65  # measured 0.56 px; the rounded points 0.69
 
 
 def test_two_point_trace_is_the_straight_segment():
