@@ -31,15 +31,16 @@ def test_srgb_to_acescg_matches_the_definitions() -> None:
     srgb = rng.random((50, 3)).astype(np.float32)
     expected = _srgb_decode(srgb.astype(np.float64)) @ REC709_TO_AP1.T
     got = to_scene_linear(srgb, "sRGB Encoded Rec.709 (sRGB)")
-    np.testing.assert_allclose(got, expected, atol=2e-3)
+    np.testing.assert_allclose(got, expected, rtol=0, atol=5e-5)  # measured 1.34e-5
     grey = to_scene_linear(np.full((1, 1, 3), 0.5, np.float32), "srgb_tx")  # an alias
-    np.testing.assert_allclose(grey, 0.2140411, atol=1e-4)  # neutral stays neutral
+    np.testing.assert_allclose(grey, 0.2140411, rtol=0, atol=2e-5)  # neutral stays neutral; measured 4.2e-6
+    assert np.ptp(grey) < 1e-6  # measured 1.5e-8
 
 
 def test_openimageio_colourspace_names_resolve() -> None:
     one = np.ones((2, 3), np.float32)
     np.testing.assert_allclose(to_scene_linear(one * 0.5, "srgb_rec709_scene"), to_scene_linear(one * 0.5, "srgb_tx"))
-    np.testing.assert_allclose(to_scene_linear(one * 0.3, "lin_ap1_scene"), one * 0.3, atol=1e-6)
+    np.testing.assert_allclose(to_scene_linear(one * 0.3, "lin_ap1_scene"), one * 0.3, rtol=0, atol=1e-7)  # measured 0
 
 
 def test_painted_srgb_comes_back_as_painted_through_the_default_view() -> None:
@@ -47,7 +48,7 @@ def test_painted_srgb_comes_back_as_painted_through_the_default_view() -> None:
     r, g, b = np.meshgrid(levels, levels, levels, indexing="ij")
     srgb = np.stack([r, g, b], axis=-1).reshape(-1, 3).astype(np.float32)
     back = to_display(to_scene_linear(srgb, "sRGB Encoded Rec.709 (sRGB)"))
-    assert np.abs(back - srgb).max() < 1.0 / 255.0
+    assert np.abs(back - srgb).max() < 0.02 / 255.0  # measured 0.0044 / 255
     assert (DEFAULT_DISPLAY, DEFAULT_VIEW) == ("sRGB - Display", "Un-tone-mapped")
 
 

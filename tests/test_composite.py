@@ -96,7 +96,7 @@ def test_painted_colours_survive_scan_composite_and_preview() -> None:
                     min_speck_area=0)
     assert np.all(ink[:, 6, 3] == 1.0) and np.all(ink[:, :6, 3] == 0)
     shown = preview(composite_frame(plate, [(layer, None)], ink, flat_colour=paint))
-    tolerance = 1.0 / 255.0
+    tolerance = 0.02 / 255.0  # measured at most 0.0027 / 255 (the plate), 0.0009 / 255 (the ink)
     assert np.abs(shown[:, :4, :3] - plate_srgb).max() < tolerance
     assert np.abs(shown[:, [4, 5, 7], :3] - paint_srgb).max() < tolerance
     assert np.abs(shown[:, 6, :3] - ink_srgb).max() < tolerance
@@ -106,7 +106,7 @@ def test_painted_colours_survive_scan_composite_and_preview() -> None:
 def test_preview_unpremultiplies_soft_edges() -> None:
     half_grey = _flat((0.2140411, 0.2140411, 0.2140411), 0.5)  # sRGB 0.5 at half alpha
     shown = preview(half_grey)
-    np.testing.assert_allclose(shown[..., :3], 0.5, atol=1e-3)
+    np.testing.assert_allclose(shown[..., :3], 0.5, rtol=0, atol=1e-5)  # measured 4.8e-7
     np.testing.assert_allclose(shown[..., 3], 0.5)
 
 

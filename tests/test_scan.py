@@ -61,11 +61,11 @@ def test_synthetic_scan_recovers_strokes_and_drops_specks() -> None:
     assert specks.sum() > 20
     matte = ink_matte(scan, colourspace=SRGB, black_point=0.05, white_point=0.7, min_speck_area=8)
     assert matte.shape == (256, 256, 4) and matte.dtype == np.float32
-    assert _iou(matte[..., 3] > 0.5, truth) > 0.95  # 0.984 measured
+    assert _iou(matte[..., 3] > 0.5, truth) > 0.97  # measured 0.984
     assert np.all(matte[..., 3][ndimage.binary_dilation(specks, iterations=2)] == 0)
     assert np.all(matte[..., 3][ndimage.distance_transform_edt(~truth) > 4] == 0)  # grain and noise gone
     assert np.all(matte[..., :3] <= matte[..., 3:] + 1e-6)  # premultiplied
-    assert np.abs(matte[..., :3][truth]).max() < 0.05  # black ink
+    assert np.abs(matte[..., :3][truth]).max() < 0.05  # black ink; measured 0.0497 (ink reflects 0.02)
     # Without speck removal the dust is there: the test above can fail.
     assert (ink_matte(scan, colourspace=SRGB, black_point=0.05, white_point=0.7, min_speck_area=0)[..., 3][specks] > 0.5).any()
 
@@ -76,7 +76,7 @@ def test_coverage_is_linear_in_linear_light() -> None:
     encoded = _srgb_encode(1.0 - coverage)
     scan = np.repeat(encoded[None, :, None], 3, axis=2).astype(np.float32)
     matte = ink_matte(scan, colourspace=SRGB, black_point=0.0, white_point=1.0, min_speck_area=0)
-    np.testing.assert_allclose(matte[0, :, 3], coverage, atol=2e-3)
+    np.testing.assert_allclose(matte[0, :, 3], coverage, rtol=0, atol=5e-5)  # measured 1.24e-5
 
 
 def test_transparent_line_art_is_laid_on_white() -> None:
@@ -84,8 +84,8 @@ def test_transparent_line_art_is_laid_on_white() -> None:
     rgba = np.zeros((256, 256, 4), np.float32)
     rgba[..., 3] = coverage  # black lines, straight alpha, on a transparent background
     matte = ink_matte(rgba, colourspace=SRGB, black_point=0.0, white_point=1.0, min_speck_area=0)
-    np.testing.assert_allclose(matte[..., 3], coverage, atol=2e-3)
-    assert np.abs(matte[..., :3]).max() < 1e-3
+    np.testing.assert_allclose(matte[..., 3], coverage, rtol=0, atol=1e-6)  # measured 9e-8
+    assert np.abs(matte[..., :3]).max() < 1e-6  # measured 6e-8
 
 
 def test_paper_colour_removal_and_coloured_ink() -> None:
@@ -100,7 +100,7 @@ def test_paper_colour_removal_and_coloured_ink() -> None:
     )
     paper_only = ndimage.distance_transform_edt(coverage == 0) > 1
     assert np.all(matte[..., 3][paper_only] == 0)
-    assert _iou(matte[..., 3] > 0.5 * matte[..., 3].max(), truth) > 0.95
+    assert _iou(matte[..., 3] > 0.5 * matte[..., 3].max(), truth) > 0.98  # measured 0.996
     core = matte[..., 3] > 0.2
     hue = matte[..., :3][core] / matte[..., 3:][core]
     assert np.all(hue[:, 2] > 2 * hue[:, 0])  # the ink stays blue after unmixing the paper
@@ -110,8 +110,8 @@ def test_inverted_white_lines_on_black() -> None:
     coverage, truth = _strokes((256, 256))
     scan = np.repeat(_srgb_encode(coverage)[..., None], 3, axis=2).astype(np.float32)
     matte = ink_matte(scan, colourspace=SRGB, invert=True, black_point=0.0, white_point=1.0, min_speck_area=0)
-    np.testing.assert_allclose(matte[..., 3], coverage, atol=2e-3)
-    assert _iou(matte[..., 3] > 0.5, truth) > 0.99
+    np.testing.assert_allclose(matte[..., 3], coverage, rtol=0, atol=5e-5)  # measured 1.65e-5
+    assert _iou(matte[..., 3] > 0.5, truth) > 0.99  # measured 1.0
 
 
 def test_bad_options_are_refused() -> None:
