@@ -8,6 +8,7 @@ code's output.
 
 import contextlib
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +22,12 @@ from celtex.graph.evaluate import make_plan
 from celtex.graph.shot import load_shot
 from celtex.nodes.curves import read_markers
 from celtex.nodes.imageio import read_image
+from celtex.nodes.mesh import grid_patch
 from celtex.nodes.node_io import MARKERS_ROOT
+from celtex.nodes.uv_render import render_uv_image
 from celtex.nodes.warp import read_pairs, select_model_marker
 
-from sample_shots import copy_sample_shot, load_design
-from test_ball_shot import alpha_edge
+from sample_shots import Distances, add_output, alpha_edge, copy_sample_shot, load_design
 
 make_shot = load_design("carpet")  # the shot's own design: the drawn carpet's ink lines per frame
 
@@ -34,8 +36,10 @@ FRAMES = list(make_shot.FRAMES)
 
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory):
-    """A copy of the carpet shot rendered once from a clean cache: (shot, --explain rows)."""
+    """A copy of the carpet shot, its render layer also written per frame, rendered once from
+    a clean cache: (shot, --explain rows)."""
     shot = copy_sample_shot("carpet", tmp_path_factory.mktemp("carpet"))
+    add_output(shot, "Layer", "/Graph/Render.outputs:beauty", "render/layers/carpet.####.exr")
     out = shot.parent / "explain.txt"  # the CLI prints its explanation; a module fixture has no capsys
     with open(out, "w") as stream, contextlib.redirect_stdout(stream):
         code = main(["render", str(shot), "--explain", "--quiet", "--workers", "2"])
@@ -94,17 +98,35 @@ def test_every_frames_marker_pairs_find_the_model_features_they_name(rendered):
         assert np.median(st["head"][:, 1]) + 0.1 < np.median(st["lip"][:, 1]), frame
 
 
-def test_the_rendered_layers_alpha_edge_lies_on_the_drawn_ink(rendered):
-    """Mean distance from the layer's alpha = 0.5 contour to the nearest ink centreline the
-    shot designed (make_shot.ink_lines: the drawn carpet's visible feature curves, wobble
-    and all), on the first and last frames and the two where the head looks furthest round."""
+def _designed_outline(frame: int) -> np.ndarray:
+    """The drawn carpet's outline at a frame: the alpha = 0.5 contour of its designed
+    surface (make_shot's drawn pose) rasterized, as the shot's design finds what is visible."""
+    pose = make_shot.drawn_pose(frame)
+    grid = grid_patch(1.0, 1.0, 96, 480)
+    covered = render_uv_image(replace(grid, points=make_shot.surface(pose, grid.st)), make_shot.camera())["id"] > 0
+    return alpha_edge(covered.astype(np.float32))
+
+
+def test_the_rendered_layers_alpha_edge_lies_on_that_frame_s_drawn_ink(rendered):
+    """The layer's alpha = 0.5 contour against the ink centrelines the shot designed for that
+    frame (make_shot.ink_lines: the drawn carpet's visible feature curves, wobble and all),
+    both ways: every edge point to its nearest ink, and every ink point on the drawn
+    carpet's outline (within 1.5 px of it; the head's and lip's lines lie inside) to the
+    nearest edge; mean, 95th percentile and worst point, on the first and last frames and
+    the two where the head looks furthest round."""
     shot, _ = rendered
-    layers = outputs(shot, "/Graph/Render", "beauty", "exr")
-    distances = {}
+    scores = {}
     for frame in (1, 7, 10, 12):
-        edge = alpha_edge(read_image(layers[frame]).channel("A"))
+        edge = alpha_edge(read_image(shot.parent / "render" / "layers" / f"carpet.{frame:04d}.exr").channel("A"))
         ink = np.concatenate([xy for xy, _ in make_shot.ink_lines(frame)])
-        distances[frame] = float(cKDTree(ink).query(edge)[0].mean())
-    print("mean distance of the alpha edge to the drawn ink centrelines (px):",
-          {f: round(d, 2) for f, d in distances.items()})
-    assert max(distances.values()) < 1.5, distances
+        on_outline = ink[cKDTree(_designed_outline(frame)).query(ink)[0] < 1.5]
+        assert len(on_outline) > 1500, frame
+        scores[frame] = Distances.of(edge, ink), Distances.of(on_outline, edge)
+        assert Distances.of(edge, np.concatenate([xy for xy, _ in make_shot.ink_lines(1 if frame != 1 else 12)])).p95 > 20
+    print("alpha edge -> drawn ink, and the drawn outline's ink -> alpha edge (px):",
+          {f: tuple(map(str, s)) for f, s in scores.items()})
+    for frame, (to_ink, to_edge) in scores.items():
+        # measured over the four frames: edge -> ink mean at most 0.94, p95 2.41, max 4.47;
+        # outline ink -> edge mean at most 1.12, p95 2.97, max 4.60
+        assert to_ink.within(1.5, 3.5, 6.5), (frame, str(to_ink))
+        assert to_edge.within(1.6, 4.0, 6.5), (frame, str(to_edge))

@@ -5,13 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from celtex.graph.cli import main
 from celtex.nodes.colour import to_scene_linear
 from celtex.nodes.imageio import read_image
-from sample_shots import SAMPLE_SHOTS, copy_sample_shot, load_design
-from test_ball_shot import alpha_edge
+from sample_shots import SAMPLE_SHOTS, Distances, alpha_edge, copy_sample_shot, load_design
 
 FISH = SAMPLE_SHOTS / "fish"
 make_shot = load_design("fish")  # the shot's own design: the drawn body outline per frame
@@ -27,16 +25,25 @@ def rendered(tmp_path_factory) -> Path:
     return shot.parent
 
 
-def test_first_and_last_frames_render_and_the_body_sits_on_the_drawn_outline(rendered):
-    distances = []
+def test_first_and_last_frames_render_and_the_body_sits_on_that_frame_s_drawn_outline(rendered):
+    """The body layer of each frame against the body outline designed for that frame, both
+    ways, on the mean, the 95th percentile and the worst point."""
+    scores = {}
     for frame in (1, 12):
         preview = read_image(rendered / "render" / f"fish.{frame:04d}.png")
         assert preview.pixels.shape == (320, 480, 4)
         body = read_image(rendered / "render" / "layers" / f"fish_body.{frame:04d}.exr")
         edge = alpha_edge(body.channel("A"))
-        distances.append(cKDTree(make_shot.body_outline(frame, n=4000)).query(edge)[0].mean())
-    print("mean distance of the body layer's alpha edge to the drawn body outline (px):", distances)
-    assert max(distances) < 1.5, distances  # mean px from the alpha = 0.5 contour to the designed centreline
+        outline = make_shot.body_outline(frame, n=4000)
+        scores[frame] = Distances.of(edge, outline), Distances.of(outline, edge)
+        assert Distances.of(edge, make_shot.body_outline(13 - frame, n=4000)).p95 > 20  # the other frame's: off
+    print("body layer's alpha edge -> drawn body outline, and back (px):",
+          {f: tuple(map(str, s)) for f, s in scores.items()})
+    for frame, (to_outline, to_edge) in scores.items():
+        # measured: edge -> outline mean 0.37 / 0.30, p95 0.81 / 0.67, max 1.38 / 0.97 (frames 1 / 12);
+        # outline -> edge mean 0.47 / 0.42, p95 0.88 / 0.74, max 1.40 / 1.02
+        assert to_outline.within(0.9, 1.5, 2.5), (frame, str(to_outline))
+        assert to_edge.within(0.9, 1.5, 2.5), (frame, str(to_edge))
 
 
 def test_the_tail_fin_shows_the_plate_through_it_as_its_matte_says(rendered):
@@ -67,11 +74,12 @@ def test_the_tail_fin_shows_the_plate_through_it_as_its_matte_says(rendered):
     straight = fin_premult / a
     assert np.all(straight >= texture_linear.min(axis=0) - 0.02) and np.all(straight <= texture_linear.max(axis=0) + 0.02)
     # The frame is the fin over the plate: between the two, in proportion to the matte.
-    assert np.allclose(result, fin_premult + (1 - a) * behind, atol=2e-3)
+    over_error = np.abs(result - (fin_premult + (1 - a) * behind)).max()
     weight = np.sum((result - behind) * (straight - behind), axis=1) / np.sum((straight - behind) ** 2, axis=1)
     print("fin pixels:", len(a), "opacity", float(a.min()), "-", float(a.max()),
-          "largest |weight - opacity|:", float(np.abs(weight - a[:, 0]).max()))
-    assert np.allclose(weight, a[:, 0], atol=0.02)
+          "largest |weight - opacity|:", float(np.abs(weight - a[:, 0]).max()), "largest over error:", float(over_error))
+    assert over_error < 1e-6  # measured 0: the same float32 arithmetic
+    assert np.allclose(weight, a[:, 0], rtol=0, atol=1e-5)  # measured 1.2e-7
     assert np.percentile(np.linalg.norm(result - behind, axis=1), 50) > 0.02  # the fin visibly tints the plate
 
 
@@ -90,5 +98,7 @@ def test_the_nearer_layer_wins_where_layers_overlap(rendered):
     side = no_ink & body_inside & (ndimage.minimum_filter(rgba["fin_side"][..., 3], size=5) > 0.05)
     assert side.sum() > 100, side.sum()
     s, b = rgba["fin_side"][side], rgba["body"][side]
-    assert np.allclose(result[side], s + (1 - s[:, 3:]) * b, atol=2e-3)  # the fin over the body
+    over_error = np.abs(result[side] - (s + (1 - s[:, 3:]) * b)).max()
+    print("fin over body: largest error", float(over_error))
+    assert over_error < 1e-6  # the fin over the body; measured 0
     assert np.median(np.abs(result[side] - b)[:, :3].max(axis=1)) > 0.02  # and visibly so
