@@ -12,13 +12,14 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import dask
 import pytest
 from distributed import Client, LocalCluster
 from sample_shots import copy_sample_shot
-from test_engine import verify_cache, wait_until_writing
+from test_engine import verify_cache
 from toy_shot import write_toy_shot
 
 from celtex.graph.cache import MANIFEST, TMP_PREFIX, Cache
@@ -106,16 +107,27 @@ def _start(*args) -> subprocess.Popen:
                             start_new_session=True)
 
 
+def wait_for_holder(gate: Path, proc) -> int:
+    """Poll (a minute at most) until a worker announces it holds at the gate, half-way
+    through writing; its process id. Fails if the render ends first."""
+    for _ in range(1200):
+        waiting = sorted(gate.parent.glob(f"{gate.name}.*.waiting"))
+        if waiting:
+            return int(waiting[0].name.split(".")[-2])
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    pytest.fail("no worker reached the gate")
+
+
 @pytest.mark.parametrize("retries", [2, 0])
 def test_killing_a_worker_mid_frame_loses_nothing_with_retries(tmp_path, cluster, retries):
     address, client = cluster
-    shot = write_toy_shot(tmp_path / "s", frames=4, sleep=1.5)
+    gate = tmp_path / "gate"  # each frame's sum waits half-way through writing until it exists
+    shot = write_toy_shot(tmp_path / "s", frames=4, hold=str(gate))
     proc = _start("render", str(shot), "--quiet", "--scheduler", address, "--retries", str(retries))
-    sum_dir = shot.parent / ".celtex/cache/toy_sum"
-    wait_until_writing(sum_dir, proc)
-    busy = [w for w, running in client.processing().items() if any(k.startswith("toy_sum-") for k in running)]
-    pid = client.run(os.getpid, workers=busy[:1])[busy[0]]
-    os.kill(pid, signal.SIGKILL)  # half-way through writing a frame's sum
+    pid = wait_for_holder(gate, proc)
+    os.kill(pid, signal.SIGKILL)  # the worker process half-way through writing a frame's sum
+    gate.touch()  # the other frames go on
     out, err = proc.communicate(timeout=120)
     rendered = {int(p.name.split(".")[1]): json.loads(p.read_text())["value"] for p in (shot.parent / "render").glob("toy.*.json")}
     assert all(value == 6 + 10 * f + f for f, value in rendered.items())

@@ -5,6 +5,7 @@ way a studio adds node types without forking celtex.
 """
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -57,7 +58,9 @@ class ToySum(NodeType):
     doc = "Sums its inputs; frame-varying (adds the frame number)."
     inputs = (Input("items", "json", "numbers to add", multiple=True),)
     params = (Param("fail_frame", "int", -1, "raise on this frame (to test failures)"),
-              Param("sleep", "float", 0.0, "seconds to sleep half-way through writing (to test kills)"))
+              Param("sleep", "float", 0.0, "seconds to sleep half-way through writing (to test kills)"),
+              Param("hold", "string", "", "half-way through writing, announce this process in <hold>.<pid>.waiting "
+                                          "and wait until the file <hold> exists (to kill a worker mid-write)"))
     outputs = (Output("data", "json", "the sum"), Output("frame", "json", "the frame"))
     frame_varying = True
 
@@ -70,8 +73,20 @@ class ToySum(NodeType):
             f.write(text[: len(text) // 2])
             f.flush()
             time.sleep(ctx.params["sleep"])
+            if ctx.params["hold"]:
+                _hold(Path(ctx.params["hold"]))
             f.write(text[len(text) // 2:])
         ctx.output("frame").write_text(json.dumps({"frame": ctx.frame}))
+
+
+def _hold(gate: Path, timeout: float = 120.0) -> None:
+    """Say which process is here, then wait for the gate to open (a file to appear)."""
+    gate.with_name(f"{gate.name}.{os.getpid()}.waiting").touch()
+    deadline = time.monotonic() + timeout
+    while not gate.exists():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"the gate {gate} never opened")
+        time.sleep(0.02)
 
 
 def register(registry):

@@ -56,6 +56,7 @@ def Scope "Graph"
         token inputs:items.connect = [</Graph/Scale.outputs:data>, </Graph/Source2.outputs:data>]
         int inputs:fail_frame = {fail_frame}
         float inputs:sleep = {sleep}
+        string inputs:hold = "{hold}"
         token outputs:data
         token outputs:frame
     }}
@@ -63,13 +64,13 @@ def Scope "Graph"
 """
 
 
-def write_toy_shot(folder: Path, *, frames: int = 4, fail_frame: int = -1, sleep: float = 0.0,
+def write_toy_shot(folder: Path, *, frames: int = 4, fail_frame: int = -1, sleep: float = 0.0, hold: str = "",
                    samples: dict[int, float] | None = None) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "data").mkdir(exist_ok=True)
     (folder / "data" / "in.txt").write_text("hello")
     samples = samples or {f: 10.0 * f for f in range(1, frames + 1)}
     text = ", ".join(f"{f}: {v}" for f, v in sorted(samples.items()))
-    (folder / "graph.usda").write_text(GRAPH.format(samples=text, fail_frame=fail_frame, sleep=sleep))
+    (folder / "graph.usda").write_text(GRAPH.format(samples=text, fail_frame=fail_frame, sleep=sleep, hold=hold))
     (folder / "shot.usda").write_text(SHOT.format(end=frames))
     return folder / "shot.usda"
