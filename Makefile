@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.celtex-installed
 # Mesa's EGL and llvmpipe, for headless OpenGL rendering (moderngl) without a GPU
 DEBIAN_PACKAGES := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libgl1
 
-.PHONY: setup system-packages demo test bench clean-cache
+.PHONY: setup system-packages demo test bench mutants clean-cache
 
 setup: system-packages $(STAMP)
 
@@ -46,6 +46,12 @@ test: setup
 bench: setup
 	@$(PY) -c 'import matplotlib' 2>/dev/null || $(PY) -m pip install -q -e '.[test,bench]'
 	$(PY) bench/run.py
+
+# mutation testing of the core modules, one at a time (hours on two cores; not part of make test):
+#   make mutants [MODULES="warp fit"]   results in mutants/results/
+mutants: setup
+	@$(PY) -c 'import cosmic_ray' 2>/dev/null || $(PY) -m pip install -q -e '.[test,mutants]'
+	$(PY) mutants/run.py $(MODULES)
 
 clean-cache:
 	rm -rf sample_shots/*/.celtex sample_shots/*/render

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from pxr import Sdf, Usd
 
-from celtex.graph.keys import hash_ingredients, node_ingredients
+from celtex.graph.keys import hash_ingredients, node_ingredients, prim_digest
 from celtex.graph.registry import registry
 from celtex.graph.shot import Node, Shot
 
@@ -82,3 +82,65 @@ def test_the_frame_enters_the_key_only_of_a_frame_varying_type(node_type, tmp_pa
     with the frame (DESIGN.md: a frame-invariant node has one key per shot)."""
     same = _key(node_type, tmp_path, None, frame=1.0) == _key(node_type, tmp_path, None, frame=2.0)
     assert same != node_type.frame_varying
+
+
+# --- what a prim's digest holds (a node reading a prim: the model, the camera, the markers) --
+
+def _digest_stage(path: Path):
+    """A mesh under a moved group: an unset attribute sorting before a set one, an asset
+    path, a quaternion, points, and a relationship."""
+    from pxr import Gf, UsdGeom, Vt
+
+    stage = Usd.Stage.CreateNew(str(path))
+    group = UsdGeom.Xform.Define(stage, "/Group")
+    group.AddTranslateOp().Set(Gf.Vec3d(1.0, 2.0, 3.0))
+    mesh = UsdGeom.Mesh.Define(stage, "/Group/Model")
+    mesh.GetPrim().CreateAttribute("a:unset", Sdf.ValueTypeNames.Float)  # declared, no value
+    mesh.GetPrim().CreateAttribute("b:gain", Sdf.ValueTypeNames.Float).Set(1.0)
+    mesh.GetPrim().CreateAttribute("c:texture", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("wood.png"))
+    mesh.GetPrim().CreateAttribute("d:orient", Sdf.ValueTypeNames.Quatf).Set(Gf.Quatf(1.0, 0.0, 0.0, 0.0))
+    mesh.CreatePointsAttr(Vt.Vec3fArray([(0, 0, 0), (1, 0, 0), (0, 1, 0)]))
+    mesh.GetPrim().CreateRelationship("e:pair").SetTargets(["/Group"])
+    stage.GetRootLayer().Save()
+    return stage
+
+
+def test_a_prim_digest_changes_with_its_world_transform_every_attribute_and_its_relationships(tmp_path):
+    from pxr import Gf
+
+    stage = _digest_stage(tmp_path / "prim.usda")
+    model = stage.GetPrimAtPath("/Group/Model")
+    before = prim_digest(model, 1.0)
+    edits = [
+        lambda: stage.GetPrimAtPath("/Group").GetAttribute("xformOp:translate").Set(Gf.Vec3d(1.0, 2.0, 4.0)),
+        lambda: model.GetAttribute("b:gain").Set(2.0),  # after an attribute without a value
+        lambda: model.GetAttribute("c:texture").Set(Sdf.AssetPath("stone.png")),
+        lambda: model.GetAttribute("d:orient").Set(Gf.Quatf(0.0, 1.0, 0.0, 0.0)),
+        lambda: model.GetRelationship("e:pair").SetTargets(["/Group/Model"]),
+    ]
+    for edit in edits:
+        edit()
+        after = prim_digest(model, 1.0)
+        assert after != before
+        before = after
+
+
+def test_a_prim_digest_is_the_same_in_another_process(tmp_path):
+    """Farm workers compute the same keys: no value may be hashed by its address in memory
+    (an asset path or a quaternion is an object to numpy)."""
+    import subprocess
+    import sys
+
+    stage = _digest_stage(tmp_path / "prim.usda")
+    script = ("import sys; from pxr import Usd; from celtex.graph.keys import prim_digest; "
+              "stage = Usd.Stage.Open(sys.argv[1]); print(prim_digest(stage.GetPrimAtPath('/Group/Model'), 1.0))")
+    there = subprocess.run([sys.executable, "-c", script, str(tmp_path / "prim.usda")], capture_output=True, text=True)
+    assert there.returncode == 0, there.stderr
+    assert there.stdout.strip() == prim_digest(stage.GetPrimAtPath("/Group/Model"), 1.0)
+
+
+def test_ingredients_hash_the_same_whatever_the_order_they_were_gathered_in():
+    one = {"type": "warp", "params": {"f": 2.5, "epsilon": 1e-4}, "inputs": {"a": ["k:o"], "b": []}}
+    other = {"inputs": {"b": [], "a": ["k:o"]}, "params": {"epsilon": 1e-4, "f": 2.5}, "type": "warp"}
+    assert hash_ingredients(one) == hash_ingredients(other)
+    assert hash_ingredients(one) != hash_ingredients({**one, "params": {"f": 2.5, "epsilon": 2e-4}})
