@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.distance import cdist
 
 from celtex.nodes.camera import look_at_camera
-from celtex.nodes.surface_distance import median_edge_length, surface_distances
+from celtex.nodes.surface_distance import SurfaceDistances, median_edge_length, surface_distances
 from celtex.nodes.warp import (
     MarkerPairSamples,
     MarkerPointSamples,
+    adjust_ordinates,
     align_pair,
+    coordinate_systems,
     marker_surface_distances,
     pair_samples_from_polylines,
     warp_mesh_points,
@@ -416,6 +419,63 @@ def test_ordinate_adjustment_bends_isoparameter_lines_like_the_drawing():
     assert corner_errors[True].mean() < 3.0
 
 
+def _straight_pair(name, direction, st_direction, turn_deg: float, n: int = 64) -> MarkerPairSamples:
+    """A straight marker 100 px along ``direction`` on screen and along ``st_direction`` in
+    parameter space, drawn in place but with its abscissae turned by ``turn_deg``."""
+    t = np.linspace(0.0, 1.0, n)
+    direction, st_direction = np.asarray(direction, float), np.asarray(st_direction, float)
+    xy = np.array([200.0, 150.0]) + 100.0 * t[:, None] * direction
+    a = np.radians(turn_deg)
+    turned = direction @ np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]).T
+    return MarkerPairSamples(name, model_xy=xy, model_tangent=np.tile(direction, (n, 1)),
+                             model_P=np.column_stack([xy / 100.0, np.zeros(n)]),
+                             model_st=np.array([0.2, 0.3]) + 0.5 * t[:, None] * st_direction,
+                             model_st_tangent=np.tile(st_direction, (n, 1)), drawing_xy=xy,
+                             drawing_tangent=np.tile(turned, (n, 1)))
+
+
+def test_ordinate_adjustment_takes_the_turn_of_the_markers_across_in_parameter_space():
+    """Eq. (5) where the answer is known: marker A is drawn unturned, marker B, perpendicular
+    to it in parameter space (both oblique to u and v), is drawn turned by 20°. A's ordinates
+    take B's turn (A's own systems, parallel to it in parameter space, have no say, whatever
+    the distances; nor has a marker point beside it, which has no direction in parameter
+    space), and B's take A's (none). With only parallel markers, or with proposals that
+    cancel (two coincident markers turned by +90° and -90°), the orthogonal ordinates are
+    kept, as the paper says."""
+    turn = np.radians(20.0)
+    rotation = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    a = _straight_pair("A", (1, 0), (0.6, 0.8), 0.0)
+    b = _straight_pair("B", (0, 1), (-0.8, 0.6), 20.0)
+    pin = MarkerPointSamples(name="pin", model_xy=(250.0, 160.0), model_P=(2.5, 1.6, 0.0), drawing_xy=(250.0, 160.0))
+    systems = coordinate_systems([a, b, pin])
+    adjusted = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
+    n = len(a.model_xy)
+    np.testing.assert_allclose(adjusted.drawing_y[:n], systems.model_y[:n] @ rotation.T, atol=1e-12)
+    np.testing.assert_allclose(adjusted.drawing_y[n:2 * n], systems.model_y[n:2 * n], atol=1e-12)
+    np.testing.assert_array_equal(adjusted.drawing_y[2 * n:], systems.drawing_y[2 * n:])  # the pin is left alone
+    assert np.abs(systems.drawing_y[n:2 * n] - systems.model_y[n:2 * n]).max() > 0.3  # B was drawn turned
+    for markers in ([a, _straight_pair("C", (0.8, 0.6), (0.6, 0.8), 20.0)],
+                    [a, _straight_pair("B+", (0, 1), (-0.8, 0.6), 90.0), _straight_pair("B-", (0, 1), (-0.8, 0.6), -90.0)]):
+        systems = coordinate_systems(markers)
+        kept = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
+        np.testing.assert_array_equal(kept.drawing_y[:n], systems.drawing_y[:n])
+
+
+def test_the_quadrature_integrates_over_t_from_0_to_1():
+    """Each pair's trapezoid weights sum to ∫_0^1 dt = 1, open (half weight at the ends) or
+    closed (uniform), so that w_i alone sets a pair's share in eq. (4) whatever its kind."""
+    curve = carpet_curves()[2]
+    xy, _ = carpet_camera().project(curve.P)
+    open_pair = pair_samples_from_polylines("edge", xy, curve.P, curve.st, xy, samples=33)
+    closed = marker_pair(sphere_silhouette(BALL_EYE), ball_camera(), identity, samples=32, **BALL_ST)
+    t_open, t_closed = np.linspace(0.0, 1.0, 33), np.arange(32) / 32
+    assert open_pair.quadrature.sum() == pytest.approx(1.0, abs=1e-12)
+    assert open_pair.quadrature @ t_open == pytest.approx(0.5, abs=1e-12)  # exact for linear functions
+    assert closed.quadrature.sum() == pytest.approx(1.0, abs=1e-12)
+    assert closed.quadrature @ np.cos(2 * np.pi * t_closed) == pytest.approx(0.0, abs=1e-12)  # periodic: exact
+    np.testing.assert_allclose(closed.quadrature, 1 / 32)
+
+
 # --- pairing ----------------------------------------------------------------------------------
 
 def test_align_pair_recovers_orientation_and_phase(ball):
@@ -534,3 +594,12 @@ def test_bad_warp_inputs_raise_clear_errors():
         warp_screen_points(xy, bad, [pair])
     with pytest.raises(ValueError, match="distance"):
         warp_screen_points(xy, curve.P, [pair], distance="manhattan")
+    surface = marker_surface_distances(curve.P, np.array([[0, 1, 2]]), [pair])
+    for wrong in (SurfaceDistances(surface.to_vertices[:-1], surface.between_sources),
+                  SurfaceDistances(surface.to_vertices[:, :-1], surface.between_sources),
+                  SurfaceDistances(surface.to_vertices, surface.between_sources[:-1])):
+        with pytest.raises(ValueError, match=r"surface_distances must be \(16, \d+\) and \(16, 16\)"):
+            warp_screen_points(xy, curve.P, [pair], distance="surface", surface_distances=wrong)
+    for bad in ({"epsilon": 0.0}, {"f": 0.0}, {"epsilon_adj": 0.0}, {"f_adj": 0.0}, {"f_adj": -0.5}):
+        with pytest.raises(ValueError, match="must be positive"):
+            warp_screen_points(xy, curve.P, [pair], **bad)
