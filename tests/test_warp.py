@@ -439,9 +439,9 @@ def test_ordinate_adjustment_takes_the_turn_of_the_markers_across_in_parameter_s
     to it in parameter space (both oblique to u and v), is drawn turned by 20°. A's ordinates
     take B's turn (A's own systems, parallel to it in parameter space, have no say, whatever
     the distances; nor has a marker point beside it, which has no direction in parameter
-    space), and B's take A's (none). With only parallel markers, or with proposals that
-    cancel (two coincident markers turned by +90° and -90°), the orthogonal ordinates are
-    kept, as the paper says."""
+    space), and B's take A's (none). With only parallel (or all but parallel) markers, or with
+    proposals that cancel (two coincident markers turned by +90° and -90°), the orthogonal
+    ordinates are kept, as the paper says."""
     turn = np.radians(20.0)
     rotation = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
     a = _straight_pair("A", (1, 0), (0.6, 0.8), 0.0)
@@ -454,7 +454,9 @@ def test_ordinate_adjustment_takes_the_turn_of_the_markers_across_in_parameter_s
     np.testing.assert_allclose(adjusted.drawing_y[n:2 * n], systems.model_y[n:2 * n], atol=1e-12)
     np.testing.assert_array_equal(adjusted.drawing_y[2 * n:], systems.drawing_y[2 * n:])  # the pin is left alone
     assert np.abs(systems.drawing_y[n:2 * n] - systems.model_y[n:2 * n]).max() > 0.3  # B was drawn turned
+    nearly = np.radians(0.005)  # 1 - |ŷ_p · ŷ_p| = 4e-9: the weights c' are all but 0, so is their sum
     for markers in ([a, _straight_pair("C", (0.8, 0.6), (0.6, 0.8), 20.0)],
+                    [a, _straight_pair("D", (0, 1), (np.cos(0.9273 + nearly), np.sin(0.9273 + nearly)), 20.0)],
                     [a, _straight_pair("B+", (0, 1), (-0.8, 0.6), 90.0), _straight_pair("B-", (0, 1), (-0.8, 0.6), -90.0)]):
         systems = coordinate_systems(markers)
         kept = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
