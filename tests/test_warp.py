@@ -447,13 +447,13 @@ def test_ordinate_adjustment_takes_the_turn_of_the_markers_across_in_parameter_s
     a = _straight_pair("A", (1, 0), (0.6, 0.8), 0.0)
     b = _straight_pair("B", (0, 1), (-0.8, 0.6), 20.0)
     pin = MarkerPointSamples(name="pin", model_xy=(250.0, 160.0), model_P=(2.5, 1.6, 0.0), drawing_xy=(250.0, 160.0))
-    systems = coordinate_systems([a, b, pin])
+    systems = coordinate_systems([pin, a, b])
     adjusted = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
     n = len(a.model_xy)
-    np.testing.assert_allclose(adjusted.drawing_y[:n], systems.model_y[:n] @ rotation.T, atol=1e-12)
-    np.testing.assert_allclose(adjusted.drawing_y[n:2 * n], systems.model_y[n:2 * n], atol=1e-12)
-    np.testing.assert_array_equal(adjusted.drawing_y[2 * n:], systems.drawing_y[2 * n:])  # the pin is left alone
-    assert np.abs(systems.drawing_y[n:2 * n] - systems.model_y[n:2 * n]).max() > 0.3  # B was drawn turned
+    np.testing.assert_array_equal(adjusted.drawing_y[0], systems.drawing_y[0])  # the pin is left alone
+    np.testing.assert_allclose(adjusted.drawing_y[1:n + 1], systems.model_y[1:n + 1] @ rotation.T, atol=1e-12)
+    np.testing.assert_allclose(adjusted.drawing_y[n + 1:], systems.model_y[n + 1:], atol=1e-12)
+    assert np.abs(systems.drawing_y[n + 1:] - systems.model_y[n + 1:]).max() > 0.3  # B was drawn turned
     nearly = np.radians(0.005)  # 1 - |ŷ_p · ŷ_p| = 4e-9: the weights c' are all but 0, so is their sum
     for markers in ([a, _straight_pair("C", (0.8, 0.6), (0.6, 0.8), 20.0)],
                     [a, _straight_pair("D", (0, 1), (np.cos(0.9273 + nearly), np.sin(0.9273 + nearly)), 20.0)],
@@ -597,11 +597,14 @@ def test_bad_warp_inputs_raise_clear_errors():
     with pytest.raises(ValueError, match="distance"):
         warp_screen_points(xy, curve.P, [pair], distance="manhattan")
     surface = marker_surface_distances(curve.P, np.array([[0, 1, 2]]), [pair])
-    for wrong in (SurfaceDistances(surface.to_vertices[:-1], surface.between_sources),
-                  SurfaceDistances(surface.to_vertices[:, :-1], surface.between_sources),
-                  SurfaceDistances(surface.to_vertices, surface.between_sources[:-1])):
+    to, between = surface.to_vertices, surface.between_sources
+    for wrong in (SurfaceDistances(to[:-1], between), SurfaceDistances(to[:, :-1], between),
+                  SurfaceDistances(np.pad(to, ((0, 1), (0, 0))), between), SurfaceDistances(np.pad(to, ((0, 0), (0, 1))), between),
+                  SurfaceDistances(to, between[:-1]), SurfaceDistances(to, np.pad(between, ((0, 0), (0, 1))))):
         with pytest.raises(ValueError, match=r"surface_distances must be \(16, \d+\) and \(16, 16\)"):
             warp_screen_points(xy, curve.P, [pair], distance="surface", surface_distances=wrong)
-    for bad in ({"epsilon": 0.0}, {"f": 0.0}, {"epsilon_adj": 0.0}, {"f_adj": 0.0}, {"f_adj": -0.5}):
+    for bad in ({"epsilon": 0.0}, {"epsilon": -1e-4}, {"f": 0.0}, {"f": -1.0}, {"epsilon_adj": 0.0},
+                {"epsilon_adj": -1e-4}, {"f_adj": 0.0}, {"f_adj": -0.5}, {"reference_length": 0.0},
+                {"reference_length": -2.0}, {"reference_length": np.inf}):
         with pytest.raises(ValueError, match="must be positive"):
             warp_screen_points(xy, curve.P, [pair], **bad)
