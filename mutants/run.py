@@ -37,6 +37,7 @@ import hashlib
 import json
 import os
 import re
+import shlex
 import shutil
 import sqlite3
 import subprocess
@@ -128,7 +129,7 @@ def test_command(target: Target) -> list[str]:
 
 def write_config(target: Target, module: Path, timeout: float) -> Path:
     config = WORK / f"{target.name}.toml"
-    command = " ".join(test_command(target))
+    command = shlex.join(test_command(target))
     config.write_text(f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout:.0f}\nexcluded-modules = []\n'
                       f'test-command = "{command}"\n\n[cosmic-ray.distributor]\nname = "local"\n')
     return config
@@ -206,7 +207,7 @@ def report(target: Target, session: Path, ranges, seconds: float, baseline: floa
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / f"{target.name}.json").write_text(json.dumps(summary, indent=1))
     lines = [f"{target.name}: {target.path} — {target.what}",
-             f"functions: {', '.join(target.functions)}", f"tests: {' '.join(target.tests)}",
+             f"functions: {', '.join(target.functions)}", f"tests: {shlex.join(target.tests)}",
              f"{n} mutants, {killed} killed, {counts['survived']} survived ({counts['equivalent']} equivalent), "
              f"{counts['other']} neither, {pending} not run; kill rate {rate(summary['kill_rate'])}, "
              f"less the equivalent {rate(summary['kill_rate_less_equivalent'])}; {seconds / 60:.0f} min "
