@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
@@ -292,8 +294,8 @@ def test_a_pair_s_weight_sets_its_share_of_the_warp(method):
     """Eq. (4): where both markers are equally far, B's share is w_B / (w_A + w_B)."""
     for weights in [(1.0, 1.0), (1.0, 3.0), (3.0, 1.0), (5.0, 15.0)]:
         share = _share(0.5, weights, method=method)
-        # measured: within 2.4e-8 (fast, float32 weights) and 4e-14 (reference) of the ratio
-        np.testing.assert_allclose(share, weights[1] / sum(weights), rtol=0, atol=1e-6)
+        # measured: within 2.4e-8 (fast, float32 weights) and 4e-14 (reference, float64) of the ratio
+        np.testing.assert_allclose(share, weights[1] / sum(weights), rtol=0, atol=1e-6 if method == "fast" else 1e-12)
 
 
 @pytest.mark.parametrize("method", ["fast", "reference"])
@@ -445,13 +447,17 @@ def test_ordinate_adjustment_takes_the_turn_of_the_markers_across_in_parameter_s
     turn = np.radians(20.0)
     rotation = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
     a = _straight_pair("A", (1, 0), (0.6, 0.8), 0.0)
+    no_direction = a.model_st_tangent.copy()
+    no_direction[5] = 0.0  # a sample without a direction in parameter space takes no part
+    a = replace(a, model_st_tangent=no_direction)
     b = _straight_pair("B", (0, 1), (-0.8, 0.6), 20.0)
     pin = MarkerPointSamples(name="pin", model_xy=(250.0, 160.0), model_P=(2.5, 1.6, 0.0), drawing_xy=(250.0, 160.0))
     systems = coordinate_systems([pin, a, b])
     adjusted = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
     n = len(a.model_xy)
-    np.testing.assert_array_equal(adjusted.drawing_y[0], systems.drawing_y[0])  # the pin is left alone
-    np.testing.assert_allclose(adjusted.drawing_y[1:n + 1], systems.model_y[1:n + 1] @ rotation.T, atol=1e-12)
+    np.testing.assert_array_equal(adjusted.drawing_y[[0, 6]], systems.drawing_y[[0, 6]])  # the pin, A's sample 5
+    took_turn = np.r_[1:6, 7:n + 1]
+    np.testing.assert_allclose(adjusted.drawing_y[took_turn], systems.model_y[took_turn] @ rotation.T, atol=1e-12)
     np.testing.assert_allclose(adjusted.drawing_y[n + 1:], systems.model_y[n + 1:], atol=1e-12)
     assert np.abs(systems.drawing_y[n + 1:] - systems.model_y[n + 1:]).max() > 0.3  # B was drawn turned
     nearly = np.radians(0.005)  # 1 - |ŷ_p · ŷ_p| = 4e-9: the weights c' are all but 0, so is their sum
@@ -461,6 +467,21 @@ def test_ordinate_adjustment_takes_the_turn_of_the_markers_across_in_parameter_s
         systems = coordinate_systems(markers)
         kept = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
         np.testing.assert_array_equal(kept.drawing_y[:n], systems.drawing_y[:n])
+
+
+def test_the_defaults_are_the_paper_s_and_the_node_s():
+    """§6.1: ε = 1e-4 and f between 2 and 3, the same defaults for ε' and f' (§6.4); every
+    entry point defaults to what the warp node declares."""
+    import inspect
+
+    from celtex.nodes.warp import WarpNode
+
+    declared = {p.name: p.default for p in WarpNode.params}
+    for function in (warp_screen_points, adjust_ordinates):
+        for name, parameter in inspect.signature(function).parameters.items():
+            if name in ("epsilon", "f", "epsilon_adj", "f_adj"):
+                assert parameter.default == declared[name], (function.__name__, name)
+    assert declared["epsilon"] == declared["epsilon_adj"] == 1e-4 and 2 <= declared["f"] == declared["f_adj"] <= 3
 
 
 def test_the_quadrature_integrates_over_t_from_0_to_1():
