@@ -15,7 +15,7 @@ BENCH_EXTRAS := .[test,bench]
 # installs) that a newcomer reads as errors.
 quietly = { $(1); } > $(VENV)/setup.log 2>&1 || { cat $(VENV)/setup.log; echo "celtex: setup failed; the log above is also in $(VENV)/setup.log"; exit 1; }
 
-.PHONY: setup system-packages demo test bench clean-cache
+.PHONY: setup system-packages demo test bench mutants clean-cache
 
 setup: system-packages $(STAMP)
 
@@ -51,6 +51,12 @@ test: setup
 bench: setup
 	@$(PY) -c 'import matplotlib' 2>/dev/null || $(call quietly,$(PY) -m pip install -q -e '$(BENCH_EXTRAS)')
 	$(PY) bench/run.py
+
+# mutation testing of the core modules, one at a time (hours on two cores; not part of make test):
+#   make mutants [MODULES="warp fit"]   results in mutants/results/
+mutants: setup
+	@$(PY) -c 'import cosmic_ray' 2>/dev/null || $(PY) -m pip install -q -e '.[test,mutants]'
+	$(PY) mutants/run.py $(MODULES)
 
 clean-cache:
 	rm -rf sample_shots/*/.celtex sample_shots/*/render

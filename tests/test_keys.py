@@ -3,7 +3,9 @@ assertHashesValid, tests/hashes_valid.py): each declared parameter, input and re
 changes the key; nothing undeclared does, and compute does not see it. A node type that reads
 a prim it never declared is refused by the same check."""
 
+import hashlib
 import shutil
+from pathlib import Path
 
 import pytest
 from pxr import Sdf, Usd
@@ -17,8 +19,9 @@ from toy_shot import write_toy_shot
 from celtex.graph.cache import Cache
 from celtex.graph.cli import main
 from celtex.graph.evaluate import make_plan, make_shot_plan
+from celtex.graph.keys import hash_ingredients, node_ingredients, prim_digest
 from celtex.graph.registry import registry
-from celtex.graph.shot import Node, load_shot
+from celtex.graph.shot import Node, Shot, load_shot
 
 
 @pytest.fixture(scope="module")
@@ -67,3 +70,139 @@ def test_the_check_refuses_a_node_that_reads_a_prim_it_never_declared(bad, failu
     finally:
         del shot.nodes["/Peek"]
         root.subLayerPaths.remove(layer.identifier)
+
+
+# --- a node alone: each parameter and input in the key, the prim path and (unless frame-varying) the frame not
+
+def _perturbed(p):
+    d = p.default
+    lo, hi = p.range or (None, None)
+    if p.type == "bool":
+        return not d
+    if p.type in ("int", "float", "double"):
+        step = 1 if p.type == "int" else 0.5 * (abs(d) or 1.0)
+        new = d + step
+        if hi is not None and new > hi:
+            new = d - step if lo is None or d - step >= lo else (lo + hi) / 2
+        return type(d)(new)
+    if p.type == "token" and p.choices:
+        return next(c for c in p.choices if c != d)
+    if p.type in ("string", "token"):
+        return (d or "") + "x"
+    if p.type in ("int2", "float2", "float3", "color3f"):
+        return (d[0] + 1, *d[1:])
+    if p.type.endswith("[]"):
+        return list(d) + [list(d)[-1] if d else ("x" if p.type in ("string[]", "token[]") else 1)]
+    raise AssertionError(f"no perturbation for {p.type}")
+
+
+def _key(node_type, tmp_path: Path, perturb: str | None, *, path: str = "/N", frame: float = 1.0) -> str:
+    """The key of a ``node_type`` node at prim ``path`` on ``frame``, every parameter at its
+    default (or its :func:`_perturbed` value for ``perturb``), nothing animated."""
+    stage = Usd.Stage.CreateInMemory()
+    for name, value in (("A", 1.0), ("B", 2.0)):
+        stage.DefinePrim(f"/{name}", "Xform").CreateAttribute("weight", Sdf.ValueTypeNames.Float).Set(value)
+    prim = stage.DefinePrim(path)
+    prim.CreateAttribute("node:type", Sdf.ValueTypeNames.Token).Set(node_type.name)
+    for n, text in (("a.txt", "one"), ("b.txt", "two")):
+        (tmp_path / n).write_text(text)
+    for p in node_type.params:
+        changed = p.name == perturb
+        if p.type == "prim":
+            prim.CreateRelationship(f"inputs:{p.name}").SetTargets(["/B" if changed else "/A"])
+        elif p.type == "asset":
+            prim.CreateAttribute(f"inputs:{p.name}", Sdf.ValueTypeNames.Asset).Set(
+                Sdf.AssetPath(str(tmp_path / ("b.txt" if changed else "a.txt"))))
+        elif changed:
+            prim.CreateAttribute(f"inputs:{p.name}", Sdf.ValueTypeNames.Find(p.type)).Set(_perturbed(p))
+    shot = Shot(tmp_path / "shot.usda", stage, [1, 2], (8, 8), tmp_path, {}, [])
+    node = Node(path, node_type, prim)
+    upstream = {i.name: [("1" if i.name == perturb else "0") * 32 + ":out"] for i in node_type.inputs}
+    ingredients, _ = node_ingredients(shot, node, frame, upstream,
+                                      lambda path: hashlib.sha256(path.read_bytes()).hexdigest())
+    return hash_ingredients(ingredients)
+
+
+CASES = [(t, name) for t in registry().types() for name in [p.name for p in t.params] + [i.name for i in t.inputs]]
+
+
+@pytest.mark.parametrize("node_type, name", CASES, ids=[f"{t.name}.{n}" for t, n in CASES])
+def test_every_parameter_and_input_changes_the_key(node_type, name, tmp_path):
+    assert _key(node_type, tmp_path, name) != _key(node_type, tmp_path, None)
+
+
+@pytest.mark.parametrize("node_type", registry().types(), ids=lambda t: t.name)
+def test_the_key_is_stable_and_ignores_the_prim_path(node_type, tmp_path):
+    key = _key(node_type, tmp_path, None)
+    assert _key(node_type, tmp_path, None) == key
+    assert _key(node_type, tmp_path, None, path="/Graph/Layers/Other") == key  # name and place do not count
+
+
+@pytest.mark.parametrize("node_type", registry().types(), ids=lambda t: t.name)
+def test_the_frame_enters_the_key_only_of_a_frame_varying_type(node_type, tmp_path):
+    """Nothing the node reads varies in time here: only a frame-varying type's key changes
+    with the frame (DESIGN.md: a frame-invariant node has one key per shot)."""
+    same = _key(node_type, tmp_path, None, frame=1.0) == _key(node_type, tmp_path, None, frame=2.0)
+    assert same != node_type.frame_varying
+
+
+# --- what a prim's digest holds (a node reading a prim: the model, the camera, the markers) --
+
+def _digest_stage(path: Path):
+    """A mesh under a moved group: an unset attribute sorting before a set one, an asset
+    path, a quaternion, points, and a relationship."""
+    from pxr import Gf, UsdGeom, Vt
+
+    stage = Usd.Stage.CreateNew(str(path))
+    group = UsdGeom.Xform.Define(stage, "/Group")
+    group.AddTranslateOp().Set(Gf.Vec3d(1.0, 2.0, 3.0))
+    mesh = UsdGeom.Mesh.Define(stage, "/Group/Model")
+    mesh.GetPrim().CreateAttribute("a:unset", Sdf.ValueTypeNames.Float)  # declared, no value
+    mesh.GetPrim().CreateAttribute("b:gain", Sdf.ValueTypeNames.Float).Set(1.0)
+    mesh.GetPrim().CreateAttribute("c:texture", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath("wood.png"))
+    mesh.GetPrim().CreateAttribute("d:orient", Sdf.ValueTypeNames.Quatf).Set(Gf.Quatf(1.0, 0.0, 0.0, 0.0))
+    mesh.CreatePointsAttr(Vt.Vec3fArray([(0, 0, 0), (1, 0, 0), (0, 1, 0)]))
+    mesh.GetPrim().CreateRelationship("e:pair").SetTargets(["/Group"])
+    stage.GetRootLayer().Save()
+    return stage
+
+
+def test_a_prim_digest_changes_with_its_world_transform_every_attribute_and_its_relationships(tmp_path):
+    from pxr import Gf
+
+    stage = _digest_stage(tmp_path / "prim.usda")
+    model = stage.GetPrimAtPath("/Group/Model")
+    before = prim_digest(model, 1.0)
+    edits = [
+        lambda: stage.GetPrimAtPath("/Group").GetAttribute("xformOp:translate").Set(Gf.Vec3d(1.0, 2.0, 4.0)),
+        lambda: model.GetAttribute("b:gain").Set(2.0),  # after an attribute without a value
+        lambda: model.GetAttribute("c:texture").Set(Sdf.AssetPath("stone.png")),
+        lambda: model.GetAttribute("d:orient").Set(Gf.Quatf(0.0, 1.0, 0.0, 0.0)),
+        lambda: model.GetRelationship("e:pair").SetTargets(["/Group/Model"]),
+    ]
+    for edit in edits:
+        edit()
+        after = prim_digest(model, 1.0)
+        assert after != before
+        before = after
+
+
+def test_a_prim_digest_is_the_same_in_another_process(tmp_path):
+    """Farm workers compute the same keys: no value may be hashed by its address in memory
+    (an asset path or a quaternion is an object to numpy)."""
+    import subprocess
+    import sys
+
+    stage = _digest_stage(tmp_path / "prim.usda")
+    script = ("import sys; from pxr import Usd; from celtex.graph.keys import prim_digest; "
+              "stage = Usd.Stage.Open(sys.argv[1]); print(prim_digest(stage.GetPrimAtPath('/Group/Model'), 1.0))")
+    there = subprocess.run([sys.executable, "-c", script, str(tmp_path / "prim.usda")], capture_output=True, text=True)
+    assert there.returncode == 0, there.stderr
+    assert there.stdout.strip() == prim_digest(stage.GetPrimAtPath("/Group/Model"), 1.0)
+
+
+def test_ingredients_hash_the_same_whatever_the_order_they_were_gathered_in():
+    one = {"type": "warp", "params": {"f": 2.5, "epsilon": 1e-4}, "inputs": {"a": ["k:o"], "b": []}}
+    other = {"inputs": {"b": [], "a": ["k:o"]}, "params": {"epsilon": 1e-4, "f": 2.5}, "type": "warp"}
+    assert hash_ingredients(one) == hash_ingredients(other)
+    assert hash_ingredients(one) != hash_ingredients({**one, "params": {"f": 2.5, "epsilon": 2e-4}})

@@ -79,6 +79,8 @@ print("after", [p.name for p in Plug.Registry().GetAllPlugins() if p.name == "ce
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split("\n")[:2] == ["before []", "after ['celtex'] True"]
+
+
 def test_committed_file_contracts_match_the_declarations():
     files = {p.name: p.read_text() for p in sorted((SCHEMA_DIR / "files").glob("*.md"))}
     assert update_contracts(files, builtin_node_types()) == files, "run `celtex schema`"
@@ -123,3 +125,23 @@ def test_a_node_without_a_generated_part_in_any_contract_is_refused(tmp_path, ca
     warp.write_text(text[:start] + text[end + len("<!-- celtex schema: end warp -->"):])
     assert main(["schema", "--check", "--out", str(copy)]) == 2
     assert "no file contract has a generated part for warp" in capsys.readouterr().err
+
+
+def test_schema_check_fails_on_a_drifted_or_missing_schema_and_rewrites_nothing(tmp_path, capsys):
+    from celtex.graph.cli import main
+
+    assert main(["schema", "--out", str(tmp_path)]) == 0
+    usda, plug = tmp_path / "generatedSchema.usda", tmp_path / "plugInfo.json"
+    assert usda.read_text() == (SCHEMA_DIR / "generatedSchema.usda").read_text()
+    assert main(["schema", "--check", "--out", str(tmp_path)]) == 0
+    assert "schema up to date" in capsys.readouterr().out
+    drifted = usda.read_text().replace("uniform int2 resolution = (512, 512)", "uniform int2 resolution = (640, 480)")
+    assert drifted != usda.read_text()
+    usda.write_text(drifted)
+    assert main(["schema", "--check", "--out", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert f"schema out of date: {usda}; run `celtex schema`" in err and str(plug) not in err
+    assert usda.read_text() == drifted  # --check only checks
+    plug.unlink()
+    assert main(["schema", "--check", "--out", str(tmp_path)]) == 1
+    assert str(plug) in capsys.readouterr().err

@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+from scipy.spatial.distance import cdist
 
 from celtex.nodes.camera import look_at_camera
-from celtex.nodes.surface_distance import median_edge_length, surface_distances
+from celtex.nodes.surface_distance import SurfaceDistances, median_edge_length, surface_distances
 from celtex.nodes.warp import (
     MarkerPairSamples,
     MarkerPointSamples,
+    adjust_ordinates,
     align_pair,
+    coordinate_systems,
     marker_surface_distances,
     pair_samples_from_polylines,
     warp_mesh_points,
@@ -254,6 +259,104 @@ def test_fast_path_matches_reference_on_six_pairs(bent_carpet):
     assert np.abs(q["fast"] - q["reference"]).max() < 1e-6 * extent
 
 
+# --- what ε, f and w_i of eqs. (3)–(4) do (§5.2, §6.1) ------------------------------------------
+#
+# Two pairs on a flat carpet seen from straight in front of its middle: border u=0 drawn where
+# it is (A), border u=1 drawn moved by SHIFT (B). Each q_A(t) is then p and each q_B(t) is
+# p + SHIFT (eq. 1), so eq. (4) moves every point by exactly share * SHIFT, with share =
+# w_B ∫c_B / (w_A ∫c_A + w_B ∫c_B): what ε, f and w_i set. The view is mirror-symmetric
+# about u = 0.5, so there both markers are equally far and the share is w_B / (w_A + w_B).
+
+SHIFT = np.array([6.0, -4.0])
+ROWS = np.linspace(0.1, 0.9, 9)  # v of the points looked at, away from the corners
+
+
+def _two_borders(weight_a=1.0, weight_b=1.0):
+    camera = floor_camera()
+    curves = {c.name: c for c in floor_curves()}
+    return camera, [marker_pair(curves["border u=0"], camera, identity, weight=weight_a),
+                    marker_pair(curves["border u=1"], camera, lambda xy: xy + SHIFT, weight=weight_b)]
+
+
+def _share(u: float, weights=(1.0, 1.0), **options) -> np.ndarray:
+    """B's share of the warp at the points (u, ROWS) of the carpet; asserts they move along SHIFT."""
+    camera, pairs = _two_borders(*weights)
+    P = floor_carpet(np.full_like(ROWS, u), ROWS)
+    xy, _ = camera.project(P)
+    moved = warp_screen_points(xy, P, pairs, **options) - xy
+    across = np.abs(moved @ [-SHIFT[1], SHIFT[0]]) / np.linalg.norm(SHIFT)
+    assert across.max() < 1e-5  # measured at most 7.6e-7 px
+    return moved @ SHIFT / (SHIFT @ SHIFT)
+
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_a_pair_s_weight_sets_its_share_of_the_warp(method):
+    """Eq. (4): where both markers are equally far, B's share is w_B / (w_A + w_B)."""
+    for weights in [(1.0, 1.0), (1.0, 3.0), (3.0, 1.0), (5.0, 15.0)]:
+        share = _share(0.5, weights, method=method)
+        # measured: within 2.4e-8 (fast, float32 weights) and 4e-14 (reference, float64) of the ratio
+        np.testing.assert_allclose(share, weights[1] / sum(weights), rtol=0, atol=1e-6 if method == "fast" else 1e-12)
+
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_weights_share_the_warp_between_pairs_on_one_model_marker(ball, method):
+    """Two pairs on the same silhouette, one drawn in place and one moved: every vertex moves
+    by w_B / (w_A + w_B) of the move, whatever its distances (they are the same for both)."""
+    camera, mesh, silhouette, _, _ = ball
+    xy, _ = camera.project(mesh.points)
+    for weights in [(1.0, 3.0), (2.0, 1.0)]:
+        pairs = [marker_pair(silhouette, camera, identity, samples=128, weight=weights[0], **BALL_ST),
+                 marker_pair(silhouette, camera, lambda p: p + SHIFT, samples=128, weight=weights[1], **BALL_ST)]
+        moved = warp_screen_points(xy, mesh.points, pairs, method=method) - xy
+        # measured: within 6.2e-6 px (fast, float32 weights) and 7e-13 px (reference) of the weighted move
+        assert np.abs(moved - weights[1] / sum(weights) * SHIFT).max() < 3e-5
+
+
+def test_marker_point_weights_share_the_warp():
+    """Eq. (4) with two §6.3 marker points on one model point: every point moves by the
+    weighted mean of their two moves."""
+    camera, mesh = ball_camera(), ball_mesh(24, 12)
+    xy, _ = camera.project(mesh.points)
+    moves = np.array([[12.0, -7.0], [-4.0, 9.0]])
+    points = [MarkerPointSamples(name=f"pin {i}", model_xy=xy[40], model_P=mesh.points[40], drawing_xy=xy[40] + move,
+                                 weight=w) for i, (move, w) in enumerate(zip(moves, (1.0, 3.0)))]
+    for method in ("fast", "reference"):
+        moved = warp_screen_points(xy, mesh.points, points, method=method) - xy
+        assert np.abs(moved - (moves[0] + 3.0 * moves[1]) / 4.0).max() < 1e-5  # measured 7e-7 px (fast)
+
+
+def test_small_epsilon_interpolates_and_large_epsilon_smooths():
+    """§6.1: "If ε is large, the warp is smoother. If ε is small, the warp is more precise."
+    At ε = 1e-4 each border follows its own drawing; as ε grows every share moves towards
+    the uniform 1/2 (the spread across the sheet shrinks), and at ε = 1e6 the weights c_i(t)
+    are all but equal and every point moves by half the shift."""
+    epsilons = [1e-4, 1e-2, 1.0, 1e6]
+    shares = {u: np.array([_share(u, epsilon=e) for e in epsilons]) for u in (0.0, 0.25, 0.5, 0.75, 1.0)}
+    # measured at ε = 1e-4: on B 0.99942 .. 0.99962, on A 0.00038 .. 0.00058
+    assert shares[1.0][0].min() > 0.998 and shares[0.0][0].max() < 0.002
+    for u in (0.0, 0.25):
+        assert np.all(np.diff(shares[u], axis=0) > 0), u  # measured at u = 0: 0.0005, 0.009, 0.19, 0.5
+    for u in (0.75, 1.0):
+        assert np.all(np.diff(shares[u], axis=0) < 0), u
+    spread = [np.ptp([shares[u][k] for u in shares]) for k in range(len(epsilons))]
+    assert np.all(np.diff(spread) < 0), spread
+    assert max(np.abs(shares[u][-1] - 0.5).max() for u in shares) < 1e-5  # measured 1.1e-6
+    np.testing.assert_allclose(shares[0.5], 0.5, atol=1e-6)  # equally far: 1/2 whatever ε
+
+
+def test_large_f_leaves_distant_markers_almost_no_influence():
+    """§6.1: "If f is large, distant points will have almost no influence." A point a
+    quarter of the way across is pulled by the far border less and less as f grows; midway
+    both pull equally whatever f."""
+    falloffs = [0.25, 1.0, 2.0, 3.0, 5.0]
+    quarter = np.array([_share(0.25, f=f) for f in falloffs])
+    assert np.all(np.diff(quarter, axis=0) < 0)
+    # measured: the far border's share is at most 0.456, 0.320, 0.166, 0.072, 0.0098
+    assert quarter[0].min() > 0.4 and quarter[-1].max() < 0.02
+    for f in falloffs:
+        np.testing.assert_allclose(_share(0.5, f=f), 0.5, atol=1e-6)
+
+
 # --- §6.3 marker points -----------------------------------------------------------------------
 
 def test_marker_points_alone_translate_and_pull_their_point():
@@ -316,6 +419,84 @@ def test_ordinate_adjustment_bends_isoparameter_lines_like_the_drawing():
     # measured: off the drawn angle by 9.1° .. 11.8° without, 0.9° .. 3.7° with adjustment
     assert np.all(corner_errors[True] < 0.5 * corner_errors[False])
     assert corner_errors[True].mean() < 3.0
+
+
+def _straight_pair(name, direction, st_direction, turn_deg: float, n: int = 64) -> MarkerPairSamples:
+    """A straight marker 100 px along ``direction`` on screen and along ``st_direction`` in
+    parameter space, drawn in place but with its abscissae turned by ``turn_deg``."""
+    t = np.linspace(0.0, 1.0, n)
+    direction, st_direction = np.asarray(direction, float), np.asarray(st_direction, float)
+    xy = np.array([200.0, 150.0]) + 100.0 * t[:, None] * direction
+    a = np.radians(turn_deg)
+    turned = direction @ np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]]).T
+    return MarkerPairSamples(name, model_xy=xy, model_tangent=np.tile(direction, (n, 1)),
+                             model_P=np.column_stack([xy / 100.0, np.zeros(n)]),
+                             model_st=np.array([0.2, 0.3]) + 0.5 * t[:, None] * st_direction,
+                             model_st_tangent=np.tile(st_direction, (n, 1)), drawing_xy=xy,
+                             drawing_tangent=np.tile(turned, (n, 1)))
+
+
+def test_ordinate_adjustment_takes_the_turn_of_the_markers_across_in_parameter_space():
+    """Eq. (5) where the answer is known: marker A is drawn unturned, marker B, perpendicular
+    to it in parameter space (both oblique to u and v), is drawn turned by 20°. A's ordinates
+    take B's turn (A's own systems, parallel to it in parameter space, have no say, whatever
+    the distances; nor has a marker point beside it, which has no direction in parameter
+    space), and B's take A's (none). With only parallel (or all but parallel) markers, or with
+    proposals that cancel (two coincident markers turned by +90° and -90°), the orthogonal
+    ordinates are kept, as the paper says."""
+    turn = np.radians(20.0)
+    rotation = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    a = _straight_pair("A", (1, 0), (0.6, 0.8), 0.0)
+    no_direction = a.model_st_tangent.copy()
+    no_direction[5] = 0.0  # a sample without a direction in parameter space takes no part
+    a = replace(a, model_st_tangent=no_direction)
+    b = _straight_pair("B", (0, 1), (-0.8, 0.6), 20.0)
+    pin = MarkerPointSamples(name="pin", model_xy=(250.0, 160.0), model_P=(2.5, 1.6, 0.0), drawing_xy=(250.0, 160.0))
+    systems = coordinate_systems([pin, a, b])
+    adjusted = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
+    n = len(a.model_xy)
+    np.testing.assert_array_equal(adjusted.drawing_y[[0, 6]], systems.drawing_y[[0, 6]])  # the pin, A's sample 5
+    took_turn = np.r_[1:6, 7:n + 1]
+    np.testing.assert_allclose(adjusted.drawing_y[took_turn], systems.model_y[took_turn] @ rotation.T, atol=1e-12)
+    np.testing.assert_allclose(adjusted.drawing_y[n + 1:], systems.model_y[n + 1:], atol=1e-12)
+    assert np.abs(systems.drawing_y[n + 1:] - systems.model_y[n + 1:]).max() > 0.3  # B was drawn turned
+    nearly = np.radians(0.005)  # 1 - |ŷ_p · ŷ_p| = 4e-9: the weights c' are all but 0, so is their sum
+    for markers in ([a, _straight_pair("C", (0.8, 0.6), (0.6, 0.8), 20.0)],
+                    [a, _straight_pair("D", (0, 1), (np.cos(0.9273 + nearly), np.sin(0.9273 + nearly)), 20.0)],
+                    [a, _straight_pair("B+", (0, 1), (-0.8, 0.6), 90.0), _straight_pair("B-", (0, 1), (-0.8, 0.6), -90.0)]):
+        systems = coordinate_systems(markers)
+        kept = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
+        np.testing.assert_array_equal(kept.drawing_y[:n], systems.drawing_y[:n])
+
+
+def test_the_defaults_are_the_paper_s_and_the_node_s():
+    """§6.1: ε = 1e-4 and f between 2 and 3, the same defaults for ε' and f' (§6.4); every
+    entry point defaults to what the warp node declares."""
+    import inspect
+
+    from celtex.nodes.warp import WarpNode
+
+    declared = {p.name: p.default for p in WarpNode.params}
+    for function in (warp_screen_points, adjust_ordinates):
+        for name, parameter in inspect.signature(function).parameters.items():
+            if name in ("epsilon", "f", "epsilon_adj", "f_adj"):
+                assert parameter.default == declared[name], (function.__name__, name)
+    assert declared["epsilon"] == declared["epsilon_adj"] == 1e-4 and 2 <= declared["f"] == declared["f_adj"] <= 3
+
+
+def test_the_quadrature_integrates_over_t_from_0_to_1():
+    """Each pair's trapezoid weights sum to ∫_0^1 dt = 1, open (half weight at the ends) or
+    closed (uniform), so that w_i alone sets a pair's share in eq. (4) whatever its kind."""
+    curve = carpet_curves()[2]
+    xy, _ = carpet_camera().project(curve.P)
+    open_pair = pair_samples_from_polylines("edge", xy, curve.P, curve.st, xy, samples=33)
+    closed = marker_pair(sphere_silhouette(BALL_EYE), ball_camera(), identity, samples=32, **BALL_ST)
+    t_open, t_closed = np.linspace(0.0, 1.0, 33), np.arange(32) / 32
+    assert open_pair.quadrature.sum() == pytest.approx(1.0, abs=1e-12)
+    assert open_pair.quadrature @ t_open == pytest.approx(0.5, abs=1e-12)  # exact for linear functions
+    assert closed.quadrature.sum() == pytest.approx(1.0, abs=1e-12)
+    assert closed.quadrature @ np.cos(2 * np.pi * t_closed) == pytest.approx(0.0, abs=1e-12)  # periodic: exact
+    np.testing.assert_allclose(closed.quadrature, 1 / 32)
 
 
 # --- pairing ----------------------------------------------------------------------------------
@@ -436,3 +617,15 @@ def test_bad_warp_inputs_raise_clear_errors():
         warp_screen_points(xy, bad, [pair])
     with pytest.raises(ValueError, match="distance"):
         warp_screen_points(xy, curve.P, [pair], distance="manhattan")
+    surface = marker_surface_distances(curve.P, np.array([[0, 1, 2]]), [pair])
+    to, between = surface.to_vertices, surface.between_sources
+    for wrong in (SurfaceDistances(to[:-1], between), SurfaceDistances(to[:, :-1], between),
+                  SurfaceDistances(np.pad(to, ((0, 1), (0, 0))), between), SurfaceDistances(np.pad(to, ((0, 0), (0, 1))), between),
+                  SurfaceDistances(to, between[:-1]), SurfaceDistances(to, np.pad(between, ((0, 0), (0, 1))))):
+        with pytest.raises(ValueError, match=r"surface_distances must be \(16, \d+\) and \(16, 16\)"):
+            warp_screen_points(xy, curve.P, [pair], distance="surface", surface_distances=wrong)
+    for bad in ({"epsilon": 0.0}, {"epsilon": -1e-4}, {"f": 0.0}, {"f": -1.0}, {"epsilon_adj": 0.0},
+                {"epsilon_adj": -1e-4}, {"f_adj": 0.0}, {"f_adj": -0.5}, {"reference_length": 0.0},
+                {"reference_length": -2.0}, {"reference_length": np.inf}):
+        with pytest.raises(ValueError, match="must be positive"):
+            warp_screen_points(xy, curve.P, [pair], **bad)
