@@ -75,9 +75,10 @@ def test_the_cache_option_overrides_celtex_cache_and_cache_dir(shot, tmp_path, m
     # and a second render into the same cache finds everything there
     assert main(["render", str(shot), "--quiet", "--cache", str(tmp_path / "cli-cache")]) == 0
     assert "computed" not in capsys.readouterr().out
-    # the cache command reads $CELTEX_CACHE too
-    assert main(["cache", "info"]) == 0
-    assert str(tmp_path / "env-cache") in capsys.readouterr().out
+    # the cache command reads $CELTEX_CACHE too: it looks there, and says that no cache is there yet
+    assert main(["cache", "info"]) == 2
+    assert str(tmp_path / "env-cache") in capsys.readouterr().err
+    assert not (tmp_path / "env-cache").exists()  # and makes none
 
 
 def test_out_puts_the_terminal_outputs_under_another_folder(shot, tmp_path):

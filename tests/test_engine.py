@@ -307,9 +307,9 @@ def test_cache_gc_older_than_deletes_the_unused_entries_and_keeps_the_rest(shot,
             assert left == [], left
         else:
             assert left == [f"{key}.data.json", f"{key}.frame.json", f"{key}{MANIFEST}"], left
-    assert young_tmp.exists() and young_orphan.exists()
+    # debris no running celtex holds goes whatever its age (a lock decides, not the clock)
+    assert not young_tmp.exists() and not young_orphan.exists()
     assert verify_cache(cache_root) == 10 - 2
-    young_orphan.unlink()
     deleted = {by_frame[m] for m, days in ages.items() if days > 5}
     assert recomputed(explain(shot, capsys)) == {(f, "Sum") for f in deleted}
     assert verify_cache(cache_root) == 10
