@@ -383,10 +383,9 @@ def _angle(a, b):
     return np.degrees(np.arccos(np.clip(cos, 0, 1)))
 
 
-def test_ordinate_adjustment_bends_isoparameter_lines_like_the_drawing():
-    """Figure 9: the drawn front edge sags, so that it meets the (unchanged) right side at 85°
-    where the model's projection has 73°. Isoparameter lines v = 0.04 .. 0.2 near it should
-    meet the side at about the drawn angle too, as the front edge does (§6.4)."""
+@pytest.fixture(scope="module")
+def floor_sag():
+    """Figure 9's flat carpet on the floor with its front edge drawn sagging: (camera, pairs)."""
     camera = floor_camera()
     curves = floor_curves()
     front = camera.project(curves[0].P)[0]
@@ -399,7 +398,14 @@ def test_ordinate_adjustment_bends_isoparameter_lines_like_the_drawing():
         out[:, 1] += np.where(on_front, 0.07 * width * np.sin(np.pi * np.clip(along, 0, 1)), 0.0)
         return out
 
-    pairs = [marker_pair(c, camera, sag, samples=256) for c in curves]
+    return camera, [marker_pair(c, camera, sag, samples=256) for c in curves]
+
+
+def test_ordinate_adjustment_bends_isoparameter_lines_like_the_drawing(floor_sag):
+    """Figure 9: the drawn front edge sags, so that it meets the (unchanged) right side at 85°
+    where the model's projection has 73°. Isoparameter lines v = 0.04 .. 0.2 near it should
+    meet the side at about the drawn angle too, as the front edge does (§6.4)."""
+    camera, pairs = floor_sag
     d_front = pairs[0].drawing_tangent
     d_side = pairs[1].drawing_tangent
     drawn = _angle(d_front[-1:], d_side[:1])[0]          # corner v = 0, u = 1
@@ -467,6 +473,31 @@ def test_ordinate_adjustment_takes_the_turn_of_the_markers_across_in_parameter_s
         systems = coordinate_systems(markers)
         kept = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
         np.testing.assert_array_equal(kept.drawing_y[:n], systems.drawing_y[:n])
+
+
+def test_ordinate_adjustment_takes_the_mean_turn_as_a_unit_ordinate():
+    """Two coincident markers across A, drawn turned by 20° and 40°, weigh the same for each
+    of A's systems: A's ordinates turn by their mean, 30°, and stay unit vectors."""
+    a = _straight_pair("A", (1, 0), (0.6, 0.8), 0.0)
+    markers = [a, _straight_pair("B", (0, 1), (-0.8, 0.6), 20.0), _straight_pair("C", (0, 1), (-0.8, 0.6), 40.0)]
+    systems = coordinate_systems(markers)
+    adjusted = adjust_ordinates(systems, cdist(systems.model_P, systems.model_P) / 2.0)
+    n, turn = len(a.model_xy), np.radians(30.0)
+    rotation = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    np.testing.assert_allclose(adjusted.drawing_y[:n], systems.model_y[:n] @ rotation.T, atol=1e-12)
+
+
+def test_ordinate_adjustment_with_surface_distances_on_a_flat_sheet_is_the_world_one(floor_sag):
+    """On a flat sheet the distance along the surface is the straight one, so §6.4 with d'
+    measured along the surface must give the world-distance warp (to the surface distances'
+    own error), adjustment and all."""
+    camera, pairs = floor_sag
+    mesh = grid_surface(floor_carpet, 20, 15)
+    warped = {(d, adjust): camera.project(warp_mesh_points(mesh.points, camera, pairs, distance=d, triangles=mesh.triangles,
+                                                           ordinate_adjustment=adjust))[0]
+              for d in ("world", "surface") for adjust in (True, False)}
+    assert np.abs(warped["world", True] - warped["world", False]).max() > 3.0  # measured 5.7 px: §6.4 acts
+    assert np.abs(warped["surface", True] - warped["world", True]).max() < 0.3  # measured 0.056 px (0.11 without §6.4)
 
 
 def test_the_defaults_are_the_paper_s_and_the_node_s():
