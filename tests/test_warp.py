@@ -134,6 +134,28 @@ def test_depth_is_preserved_and_screen_points_are_warped(ball):
     assert np.abs(warped[seam_0] - warped[seam_1]).max() < 1e-9
 
 
+@pytest.mark.parametrize("distance", ["world", "screen"])
+def test_the_default_reference_length_is_the_bounding_box_diagonal(bent_carpet, distance):
+    """§5.1's relative distances: by default d(t) is divided by the diagonal of the points'
+    bounding box, the world-axes box of the 3-D points, or for screen distance the box of
+    the screen points in their own principal axes (so that it turns with the image)."""
+    camera, mesh, _, _, pairs = bent_carpet
+    points = mesh.points[mesh.st.sum(axis=1) < 1.0]  # a triangle of the sheet: its principal axes are oblique
+    xy, _ = camera.project(points)
+    if distance == "world":
+        diagonal = np.linalg.norm(points.max(axis=0) - points.min(axis=0))
+    else:
+        centred = xy - xy.mean(axis=0)
+        _, axes = np.linalg.eigh(centred.T @ centred)
+        along = centred @ axes
+        diagonal = np.linalg.norm(along.max(axis=0) - along.min(axis=0))
+    q = warp_screen_points(xy, points, pairs, distance=distance)
+    np.testing.assert_allclose(q, warp_screen_points(xy, points, pairs, distance=distance,
+                                                     reference_length=diagonal), rtol=0, atol=1e-9)
+    assert np.abs(q - warp_screen_points(xy, points, pairs, distance=distance,
+                                         reference_length=2.0 * diagonal)).max() > 0.3  # twice as long: measured 0.84 / 0.73 px
+
+
 def _similarity(scale, angle, shift):
     rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
     return lambda xy: scale * xy @ rotation.T + shift
@@ -660,3 +682,5 @@ def test_bad_warp_inputs_raise_clear_errors():
                 {"reference_length": -2.0}, {"reference_length": np.inf}):
         with pytest.raises(ValueError, match="must be positive"):
             warp_screen_points(xy, curve.P, [pair], **bad)
+    for small in ({"epsilon": 1e-12}, {"f": 0.5}, {"epsilon_adj": 1e-12}, {"f_adj": 0.5}, {"reference_length": 0.5}):
+        assert np.all(np.isfinite(warp_screen_points(xy, curve.P, [pair], **small)))  # small is not bad
