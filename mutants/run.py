@@ -7,8 +7,8 @@ named), one at a time: copy the package (``celtex.graph`` = graph/, ``celtex.nod
 ``celtex.schemas`` = schemas/, as pyproject's package-dir maps them) into
 ``mutants/work/<module>/celtex/`` and put it first on PYTHONPATH, so the tests import the copy
 instead of the editable install; make every cosmic-ray mutant of that module's file
-(``cosmic-ray init``); skip those outside the functions listed and those of the excluded
-operators; run the module's tests unmutated once (they must pass; their time sets the
+(``cosmic-ray init``); skip those outside the functions listed, those of the excluded
+operators and those in annotations (:func:`not_code`); run the module's tests unmutated once (they must pass; their time sets the
 timeout); then run them on every mutant (``cosmic-ray exec``, serially: one core).
 
 cosmic-ray rather than mutmut 3: mutmut 3 imports the mutated copy by the file's path
@@ -94,6 +94,22 @@ def function_ranges(source: str, names: tuple[str, ...]) -> dict[str, tuple[int,
     return found
 
 
+def signature_lines(source: str) -> set[int]:
+    """The lines of every def's signature (from ``def`` to the line before its body)."""
+    lines: set[int] = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.body[0].lineno > node.lineno:
+            lines.update(range(node.lineno, node.body[0].lineno))
+    return lines
+
+
+def not_code(mutation, signatures: set[int]) -> bool:
+    """A binary-operator mutant in a signature changes an annotation (``X | None``: never
+    evaluated, the modules say ``from __future__ import annotations``) or the ``*`` marking
+    keyword-only parameters (which every caller names anyway): not code that runs."""
+    return mutation.operator_name.startswith("core/ReplaceBinaryOperator_") and mutation.start_pos[0] in signatures
+
+
 def owner(line: int, ranges: dict[str, tuple[int, int]]) -> str | None:
     holders = [(end - start, name) for name, (start, end) in ranges.items() if start <= line <= end]
     return min(holders)[1] if holders else None
@@ -135,8 +151,9 @@ def write_config(target: Target, module: Path, timeout: float) -> Path:
     return config
 
 
-def filter_session(session: Path, ranges, exclude: list[str]) -> tuple[int, int]:
-    """Skip the mutants outside the functions measured or of an excluded operator; (kept, skipped)."""
+def filter_session(session: Path, ranges, signatures: set[int], exclude: list[str]) -> tuple[int, int]:
+    """Skip the mutants outside the functions measured, of an excluded operator, or in a
+    signature (:func:`not_code`); (kept, skipped)."""
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import WorkerOutcome, WorkResult
 
@@ -145,7 +162,8 @@ def filter_session(session: Path, ranges, exclude: list[str]) -> tuple[int, int]
         items = list(db.pending_work_items)
         skip = [item.job_id for item in items
                 if owner(item.mutations[0].start_pos[0], ranges) is None
-                or (excluded and excluded.match(item.mutations[0].operator_name))]
+                or (excluded and excluded.match(item.mutations[0].operator_name))
+                or not_code(item.mutations[0], signatures)]
         if skip:
             db.set_multiple_results(skip, WorkResult(worker_outcome=WorkerOutcome.SKIPPED,
                                                      output="outside the functions measured, or an excluded operator"))
@@ -165,7 +183,7 @@ def changed_lines(diff: str) -> tuple[str, str]:
             " ".join(l[1:].strip() for l in body if l.startswith("+")))
 
 
-def report(target: Target, session: Path, ranges, seconds: float, baseline: float) -> dict:
+def report(target: Target, session: Path, ranges, signatures: set[int], seconds: float, baseline: float) -> dict:
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import TestOutcome, WorkerOutcome
 
@@ -176,9 +194,9 @@ def report(target: Target, session: Path, ranges, seconds: float, baseline: floa
         done = list(db.completed_work_items)
         pending = db.num_work_items - len(done)
     for item, result in sorted(done, key=lambda r: (r[0].mutations[0].start_pos, r[0].mutations[0].operator_name)):
-        if result.worker_outcome == WorkerOutcome.SKIPPED:
-            continue
         mutation = item.mutations[0]
+        if result.worker_outcome == WorkerOutcome.SKIPPED or not_code(mutation, signatures):
+            continue  # (a session run before that filter may hold results for the latter)
         counts["mutants"] += 1
         if result.test_outcome == TestOutcome.KILLED:
             counts["killed"] += 1
@@ -261,7 +279,8 @@ def run(target: Target, defaults: dict, *, count_only: bool, resume: bool, retes
         config = write_config(target, module, defaults["min-timeout"])
         session.unlink(missing_ok=True)
         subprocess.run([str(COSMIC_RAY), "init", str(config), str(session)], check=True, cwd=ROOT)
-        kept, skipped = filter_session(session, ranges, defaults.get("exclude-operators", []))
+        kept, skipped = filter_session(session, ranges, signature_lines(module.read_text()),
+                                       defaults.get("exclude-operators", []))
         print(f"mutants: {target.name}: {kept} mutants in {len(ranges)} functions ({skipped} others skipped)", flush=True)
     else:
         module = module_in_copy(base, target)
@@ -281,7 +300,7 @@ def run(target: Target, defaults: dict, *, count_only: bool, resume: bool, retes
     subprocess.run([str(COSMIC_RAY), "exec", str(config), str(session)], check=True, cwd=ROOT, env=env)
     if module.read_text() != (ROOT / target.path).read_text():
         raise SystemExit(f"mutants: {module} was left mutated")
-    report(target, session, ranges, time.monotonic() - start, baseline_s)
+    report(target, session, ranges, signature_lines(module.read_text()), time.monotonic() - start, baseline_s)
 
 
 def main() -> None:
@@ -302,7 +321,9 @@ def main() -> None:
         target = targets[name]
         if args.report:
             module = module_in_copy(WORK / name, target)
-            report(target, WORK / f"{name}.sqlite", function_ranges(module.read_text(), target.functions), 0.0, 0.0)
+            source = module.read_text()
+            report(target, WORK / f"{name}.sqlite", function_ranges(source, target.functions), signature_lines(source),
+                   0.0, 0.0)
         else:
             run(target, defaults, count_only=args.count, resume=args.resume, retest=args.retest)
     if not args.count:
