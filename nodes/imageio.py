@@ -73,6 +73,10 @@ class Image:
         are returned exactly as stored, not premultiplied. EXR alpha is associated (False).
     data_window, display_window
         ``(x, y, width, height)`` of each window in the file's own coordinates.
+    pixel_type
+        How the file stores its values, as OpenImageIO names the type (``"uint8"``,
+        ``"uint16"``, ``"half"``, ``"float"``...): an integer file's values are encoded
+        (sRGB unless it says otherwise), a float file's are usually scene-linear.
     """
 
     pixels: np.ndarray
@@ -81,6 +85,7 @@ class Image:
     straight_alpha: bool
     data_window: tuple[int, int, int, int]
     display_window: tuple[int, int, int, int]
+    pixel_type: str
     attributes: Mapping[str, Any] = field(default_factory=dict)
 
     @property
@@ -159,6 +164,7 @@ def read_image(path: str | Path, *, reject_nonfinite: bool = False) -> Image:
         attributes = {a.name: a.value for a in spec.extra_attribs}
         data_window = (spec.x, spec.y, spec.width, spec.height)
         display_window = (spec.full_x, spec.full_y, spec.full_width, spec.full_height)
+        pixel_type = str(spec.format)
     finally:
         image_input.close()
 
@@ -174,6 +180,7 @@ def read_image(path: str | Path, *, reject_nonfinite: bool = False) -> Image:
         straight_alpha=straight,
         data_window=data_window,
         display_window=display_window,
+        pixel_type=pixel_type,
         attributes=attributes,
     )
 

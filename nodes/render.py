@@ -10,6 +10,14 @@ stays a data pass (DESIGN.md: beauty images are premultiplied RGBA).
 
 Texture convention (USD / UsdPreviewSurface): st (0, 0) is the texture image's bottom-left
 corner, image row 0 is its top row.
+
+The texture is sampled as its file says (:func:`texture_colourspace`): converted from the
+colour space the file declares (OpenImageIO's ``oiio:ColorSpace``), an untagged 8- or 16-bit
+file read as sRGB and an untagged float file as scene-linear, so a float texture of data
+values (tagged ``data``/``Raw``) renders its values unchanged. Outside [0, 1] each axis wraps
+as ``UsdUVTexture``'s ``wrapS``/``wrapT`` do (:data:`WRAPS`): by default repeat along a
+direction the model says is periodic (``celtex:periodicU``/``V``) and clamp otherwise, so a
+patch's border texels are never blended with the opposite border's.
 """
 
 from __future__ import annotations
@@ -18,15 +26,16 @@ import functools
 from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.camera import Camera
-from celtex.nodes.colour import to_scene_linear
+from celtex.nodes.colour import SCENE_LINEAR, ColourError, to_scene_linear
 from celtex.nodes.gl import camera_space_points, check_target_size, gl_context, owned, projection_uniform, read_attachment
-from celtex.nodes.imageio import ImageReadError, read_image, write_exr
+from celtex.nodes.imageio import Image, ImageReadError, read_image, write_exr
 from celtex.nodes.mesh import TriMesh
 from celtex.nodes.node_io import shot_camera, shot_mesh
 
@@ -47,15 +56,26 @@ void main() {
 _FRAGMENT_SHADER = """
 #version 330
 uniform sampler2D premultiplied_texture;
+uniform vec2 mirror;  // 1 on an axis that wraps "mirror" (the sampler clamps that axis)
 in vec2 st;
 in float depth;
 layout(location = 0) out vec4 out_rgba;
 layout(location = 1) out float out_depth;
 void main() {
-    out_rgba = texture(premultiplied_texture, st);
+    // mirror: fold st into [0, 1] (period 2); the footprint turns with each fold
+    vec2 folded = mod(st, 2.0);
+    vec2 flip = mix(vec2(1.0), 2.0 * step(folded, vec2(1.0)) - 1.0, mirror);
+    vec2 coord = mix(st, min(folded, 2.0 - folded), mirror);
+    out_rgba = textureGrad(premultiplied_texture, coord, dFdx(st) * flip, dFdy(st) * flip);
     out_depth = depth;  // > 0 in front of the camera: 0 marks an uncovered sample
 }
 """
+
+#: How a texture axis wraps outside [0, 1], as ``UsdUVTexture``'s ``wrapS``/``wrapT``:
+#: ``repeat`` tiles it, ``clamp`` repeats the edge texels, ``mirror`` tiles it reflected
+#: every other time, ``black`` is transparent black (premultiplied (0, 0, 0, 0)) outside.
+Wrap = Literal["repeat", "clamp", "mirror", "black"]
+WRAPS: tuple[Wrap, ...] = ("repeat", "clamp", "mirror", "black")
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,16 +93,22 @@ class TexturedMesh:
     matte : (h, w) float, optional
         Opacity in [0, 1] on the texture's pixels (§7's hand-painted matte); multiplies the
         texture's own alpha.
-    repeat_u, repeat_v : bool
-        Wrap the texture in u / v (as UsdUVTexture ``wrapS``/``wrapT`` = repeat); clamp to
-        the edge otherwise.
+    wrap_u, wrap_v : {"repeat", "clamp", "mirror", "black"}
+        How the texture (and matte) wrap outside [0, 1] in u and in v (:data:`WRAPS`, as
+        UsdUVTexture ``wrapS``/``wrapT``); the node repeats where the mesh is periodic
+        (:func:`auto_wrap`).
     """
 
     mesh: TriMesh
     texture: np.ndarray
     matte: np.ndarray | None = None
-    repeat_u: bool = True
-    repeat_v: bool = True
+    wrap_u: Wrap = "clamp"
+    wrap_v: Wrap = "clamp"
+
+    def __post_init__(self) -> None:
+        for axis, wrap in (("wrap_u", self.wrap_u), ("wrap_v", self.wrap_v)):
+            if wrap not in WRAPS:
+                raise ValueError(f"{axis} must be one of {', '.join(WRAPS)}, got {wrap!r}")
 
     def premultiplied(self) -> np.ndarray:
         """The texture as premultiplied RGBA float32 (h, w, 4), checked.
@@ -183,14 +209,20 @@ def render_textured(
             h, w = premultiplied.shape[:2]
             texture = own(ctx.texture((w, h), 4, np.ascontiguousarray(premultiplied[::-1]).tobytes(), dtype="f4"))
             texture.build_mipmaps()
-            texture.filter = (ctx.LINEAR_MIPMAP_LINEAR, ctx.LINEAR)
-            texture.anisotropy = anisotropy
-            texture.repeat_x, texture.repeat_y = layer.repeat_u, layer.repeat_v
+            sampler = own(ctx.sampler(filter=(ctx.LINEAR_MIPMAP_LINEAR, ctx.LINEAR), anisotropy=anisotropy,
+                                      texture=texture))
+            wraps = (layer.wrap_u, layer.wrap_v)
+            if "black" in wraps:  # moderngl: a border colour clamps every axis to the border ...
+                sampler.border_color = (0.0, 0.0, 0.0, 0.0)
+            for axis, wrap in zip(("repeat_x", "repeat_y"), wraps):
+                if wrap != "black":  # ... and then each other axis is set on its own
+                    setattr(sampler, axis, wrap == "repeat")  # mirror: folded in the shader, clamped here
+            mirror = tuple(float(wrap == "mirror") for wrap in wraps)
             vertices = np.column_stack([camera_space_points(camera, mesh.points), mesh.st]).astype(np.float32)
             vbo = own(ctx.buffer(vertices.tobytes()))
             ibo = own(ctx.buffer(mesh.triangles.astype(np.int32).tobytes()))
             vao = own(ctx.vertex_array(program, [(vbo, "3f 2f", "in_camera", "in_st")], ibo, index_element_size=4))
-            draws.append((texture, vao))
+            draws.append((sampler, mirror, vao))
 
         target_size = (width * s, band_rows * s)
         colour_target = own(ctx.texture(target_size, 4, dtype="f4"))
@@ -206,8 +238,9 @@ def render_textured(
             rows = min(band_rows, height - row0)
             framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
             program["projection"].write(projection_uniform(camera, rows=(row0, row0 + band_rows)))
-            for texture, vao in draws:
-                texture.use(location=0)
+            for sampler, mirror, vao in draws:
+                sampler.use(location=0)
+                program["mirror"].value = mirror
                 vao.render()
             samples_rgba = read_attachment(framebuffer, 0, 4)[: rows * s]
             samples_depth = read_attachment(framebuffer, 1, 1)[: rows * s, :, 0]
@@ -224,9 +257,35 @@ def _program():
     return gl_context().program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
 
 
-def _read_texture(path: str, what: str) -> np.ndarray:
+#: ``oiio:ColorSpace`` names that older OpenImageIO releases wrote and the OCIO config does
+#: not know, with the colour space each meant.
+_LEGACY_COLOURSPACES = {"srgb": "sRGB Encoded Rec.709 (sRGB)", "linear": "Linear Rec.709 (sRGB)"}
+
+
+def texture_colourspace(image: Image, requested: str = "auto") -> str:
+    """The colour space to convert a texture from: ``requested`` unless it is ``"auto"``.
+
+    ``"auto"`` takes what the file says: its ``oiio:ColorSpace`` (an OCIO colour space,
+    alias or role, ``data``/``Raw`` for values that are no colour, or an older OpenImageIO
+    name, ``sRGB`` and ``linear``); an untagged integer file (8 or 16 bits) is sRGB, the
+    encoding 8-bit paint comes in, and an untagged float file is scene-linear ACEScg
+    (DESIGN.md: EXR data are scene-linear).
+    """
+    if requested != "auto":
+        return requested
+    if image.colourspace:
+        return _LEGACY_COLOURSPACES.get(image.colourspace.lower(), image.colourspace)
+    return SCENE_LINEAR if image.pixel_type in ("half", "float", "double") else "sRGB Encoded Rec.709 (sRGB)"
+
+
+def auto_wrap(periodic: bool) -> Wrap:
+    """The default wrap of a texture axis: repeat where the mesh is periodic, else clamp."""
+    return "repeat" if periodic else "clamp"
+
+
+def _read_texture(path: str, what: str) -> Image:
     try:
-        return read_image(path).pixels
+        return read_image(path)
     except ImageReadError as exc:
         raise BadInput(f"cannot read the {what}: {exc.message}", file=path) from None
 
@@ -252,7 +311,15 @@ class RenderNode(NodeType):
         Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
         Param("st_primvar", "token", "st", "the mesh's texture-coordinate primvar", animatable=False),
         Param("texture", "asset", "", "the texture image; st (0, 0) is its bottom-left corner"),
-        Param("texture_colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the texture's colour space"),
+        Param("texture_colourspace", "string", "auto",
+              "the texture's colour space: auto (what the file declares; untagged 8/16-bit sRGB, untagged "
+              "float scene-linear) or an OCIO colour space name, e.g. 'sRGB Encoded Rec.709 (sRGB)', 'data'"),
+        Param("wrap_u", "token", "auto", "how the texture wraps outside u in [0, 1]: auto (repeat if the mesh is "
+              "celtex:periodicU, else clamp), repeat, clamp, mirror or black (transparent)",
+              choices=("auto", *WRAPS)),
+        Param("wrap_v", "token", "auto", "how the texture wraps outside v in [0, 1]: auto (repeat if the mesh is "
+              "celtex:periodicV, else clamp), repeat, clamp, mirror or black (transparent)",
+              choices=("auto", *WRAPS)),
         Param("matte", "asset", "", "optional matte image (first channel = opacity), the texture's size"),
         Param("supersample", "int", 4, "s x s samples per pixel for antialiasing", range=(1, 16)),
     )
@@ -264,19 +331,28 @@ class RenderNode(NodeType):
             raise BadInput("inputs:texture names no image")
         (warp_layer,) = ctx.inputs["mesh"]
         mesh = shot_mesh(ctx, p["model"], stage=stage_with_warp(ctx.stage(), warp_layer), st_primvar=p["st_primvar"])
-        pixels = _read_texture(p["texture"], "texture")
+        image = _read_texture(p["texture"], "texture")
+        pixels = image.pixels
         if pixels.shape[2] not in (1, 3, 4):
             raise BadInput(f"a texture has 1, 3 or 4 channels, this one {pixels.shape[2]}", file=p["texture"])
         rgb = np.repeat(pixels[..., :1], 3, axis=2) if pixels.shape[2] == 1 else pixels[..., :3]
-        texture = to_scene_linear(rgb, p["texture_colourspace"])
+        colourspace = texture_colourspace(image, p["texture_colourspace"])
+        try:
+            texture = to_scene_linear(rgb, colourspace)
+        except ColourError as exc:
+            said = "inputs:texture_colourspace" if p["texture_colourspace"] != "auto" else "the file's oiio:ColorSpace"
+            raise BadInput(f"{said} {colourspace!r}: {exc}; set inputs:texture_colourspace to a colour space "
+                           "of the config", file=p["texture"]) from None
         if pixels.shape[2] == 4:
             texture = np.concatenate([texture, pixels[..., 3:4]], axis=2)
         matte = None
         if p["matte"]:
-            matte = _read_texture(p["matte"], "matte")[..., 0]
+            matte = _read_texture(p["matte"], "matte").pixels[..., 0]
             if matte.shape != pixels.shape[:2]:
                 raise BadInput(f"the matte is {matte.shape[1]}x{matte.shape[0]}, the texture "
                                f"{pixels.shape[1]}x{pixels.shape[0]}", file=p["matte"])
-        rgba, depth = render_textured([TexturedMesh(mesh, texture, matte)], shot_camera(ctx, p["camera"]),
+        wrap = [auto_wrap(periodic) if p[name] == "auto" else p[name]
+                for name, periodic in (("wrap_u", mesh.periodic_u), ("wrap_v", mesh.periodic_v))]
+        rgba, depth = render_textured([TexturedMesh(mesh, texture, matte, *wrap)], shot_camera(ctx, p["camera"]),
                                       supersample=p["supersample"])
         write_exr(ctx.output("beauty"), np.concatenate([rgba, depth[..., None]], axis=2), ("R", "G", "B", "A", "Z"))

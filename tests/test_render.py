@@ -29,7 +29,7 @@ CAMERA = look_at_camera((0, 0, 4), (0, 0, 0), vertical_fov_deg=40, width=128, he
 
 def test_texture_values_land_where_the_parameterization_says():
     patch = grid_patch(2.0, 2.0, 1, 1)
-    rgba, depth = render_textured(TexturedMesh(patch, ramp_texture(), repeat_u=False, repeat_v=False), CAMERA)
+    rgba, depth = render_textured(TexturedMesh(patch, ramp_texture(), wrap_u="clamp", wrap_v="clamp"), CAMERA)
     assert rgba.shape == (96, 128, 4) and rgba.dtype == np.float32 and depth.dtype == np.float32
     cols, rows = np.meshgrid(np.arange(128) + 0.5, np.arange(96) + 0.5)
     xy = np.column_stack([cols.ravel(), rows.ravel()])
@@ -52,14 +52,14 @@ def test_a_matte_sets_alpha_and_premultiplies():
     texture = ramp_texture(32)
     matte = np.full((32, 32), 0.5, np.float32)
     quad = quad_at_pixels(CAMERA, [(20, 10), (100, 80)], 5.0)
-    rgba, _ = render_textured(TexturedMesh(quad, texture, matte, repeat_u=False, repeat_v=False), CAMERA)
-    opaque, _ = render_textured(TexturedMesh(quad, texture, repeat_u=False, repeat_v=False), CAMERA)
+    rgba, _ = render_textured(TexturedMesh(quad, texture, matte, wrap_u="clamp", wrap_v="clamp"), CAMERA)
+    opaque, _ = render_textured(TexturedMesh(quad, texture, wrap_u="clamp", wrap_v="clamp"), CAMERA)
     inner = (slice(14, 76), slice(24, 96))
     assert np.abs(rgba[inner][..., 3] - 0.5).max() <= 1 / 255
     assert np.allclose(rgba[inner][..., :3], 0.5 * opaque[inner][..., :3], atol=1e-5)
     # a 4th texture channel is a straight alpha, multiplied by the matte
     with_alpha = np.concatenate([texture, np.full((32, 32, 1), 0.5, np.float32)], axis=2)
-    quarter, _ = render_textured(TexturedMesh(quad, with_alpha, matte, repeat_u=False, repeat_v=False), CAMERA)
+    quarter, _ = render_textured(TexturedMesh(quad, with_alpha, matte, wrap_u="clamp", wrap_v="clamp"), CAMERA)
     assert np.abs(quarter[inner][..., 3] - 0.25).max() <= 1 / 255
 
 
@@ -72,7 +72,7 @@ def test_premultiplied_mipmaps_do_not_bleed_transparent_colour():
     matte = np.zeros((64, 64), np.float32)
     matte[:, 32:] = 1.0
     quad = quad_at_pixels(CAMERA, [(40, 30), (56, 46)], 5.0)  # minified 4x: coarse mip levels
-    rgba, _ = render_textured(TexturedMesh(quad, texture, matte, repeat_u=False, repeat_v=False), CAMERA)
+    rgba, _ = render_textured(TexturedMesh(quad, texture, matte, wrap_u="clamp", wrap_v="clamp"), CAMERA)
     assert rgba[..., 0].max() < 1e-6
     visible = rgba[..., 3] > 0.05
     assert np.allclose(rgba[visible][:, 1], rgba[visible][:, 3], atol=1e-5)  # straight G = 1
