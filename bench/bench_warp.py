@@ -2,7 +2,8 @@
 
 Prints vertex-samples per second (vertices x samples x pairs / seconds) of the reference
 (float64) and fast (float32) paths of ``warp_screen_points`` on the bent carpet with six
-pairs of 256 samples, at 5k, 20k and 80k vertices; then the surface-distance graph's error
+pairs of 256 samples, at 5k, 20k and 80k vertices, and of the fast path with the exact
+second stage (``exact=True``; its max |fast-ref| is the stage's own correction); then the surface-distance graph's error
 against great-circle distances on a uv-sphere and its time per source.
 
 Run: ``.venv/bin/python bench/bench_warp.py``. Figures are printed, never asserted.
@@ -28,12 +29,12 @@ from celtex.nodes.warp import marker_surface_distances, warp_screen_points  # no
 from warp_fixtures import bend, carpet, carpet_camera, carpet_curves, grid_surface, marker_pair, sphere  # noqa: E402
 
 
-def best_of(fn, repeats: int) -> float:
+def best_of(fn, repeats: int, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         fn()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return min(times)
 
 
@@ -42,18 +43,23 @@ def warp_speed() -> None:
     pairs = [marker_pair(c, camera, lambda xy: bend(xy, camera), samples=256) for c in carpet_curves()]
     samples = sum(len(p.model_xy) for p in pairs)
     print(f"warp_screen_points, bent carpet, {len(pairs)} pairs x 256 samples, world distance, §6.4 on")
-    print(f"{'vertices':>9} {'method':>10} {'seconds':>9} {'Mvertex-samples/s':>18} {'max |fast-ref| px':>18}")
+    print("(exact: with the second stage of nodes/warp_exact.py; CPU: process time, what one core spent)")
+    print(f"{'vertices':>9} {'method':>12} {'seconds':>9} {'Mvertex-samples/s':>18} {'CPU s':>7} {'M/s CPU':>8} "
+          f"{'max |fast-ref| px':>18}")
     for side in (70, 141, 282):                       # (side + 1)^2 ≈ 5k, 20k, 80k vertices
         mesh = grid_surface(carpet, side, side)
         xy, _ = camera.project(mesh.points)
         results = {}
-        for method, repeats in (("reference", 1), ("fast", 3)):
+        for label, method, exact, repeats in (("reference", "reference", False, 1), ("fast", "fast", False, 3),
+                                              ("fast exact", "fast", True, 3)):
             q = []
-            seconds = best_of(lambda: q.append(warp_screen_points(xy, mesh.points, pairs, method=method)), repeats)
-            results[method] = q[-1]
-            rate = len(xy) * samples / seconds / 1e6
-            diff = np.abs(results[method] - results["reference"]).max()
-            print(f"{len(xy):>9} {method:>10} {seconds:>9.3f} {rate:>18.0f} {diff:>18.2e}")
+            run = lambda: q.append(warp_screen_points(xy, mesh.points, pairs, method=method, exact=exact))  # noqa: E731
+            seconds = best_of(run, repeats)
+            cpu = best_of(run, repeats, clock=time.process_time)
+            results[label] = q[-1]
+            rate, cpu_rate = (len(xy) * samples / t / 1e6 for t in (seconds, cpu))
+            diff = np.abs(results[label] - results["reference"]).max()
+            print(f"{len(xy):>9} {label:>12} {seconds:>9.3f} {rate:>18.0f} {cpu:>7.3f} {cpu_rate:>8.0f} {diff:>18.2e}")
 
 
 def surface_distance_quality() -> None:

@@ -46,6 +46,7 @@ from .mesh import TriMesh
 from .node_io import new_layer_stage, read_marker_layer, shot_camera, shot_mesh
 from .surface_distance import SurfaceDistances
 from .surface_lift import lift_st
+from .warp_exact import conflicts, exact_correction
 
 Distance = Literal["world", "surface", "screen"]
 Method = Literal["fast", "reference"]
@@ -457,6 +458,7 @@ def warp_screen_points(
     distance: Distance = "world", surface_distances: SurfaceDistances | None = None,
     reference_length: float | None = None, ordinate_adjustment: bool = True,
     epsilon_adj: float = 1e-4, f_adj: float = 2.5, method: Method = "fast",
+    exact: bool = False, exact_radius: float = 0.25,
 ) -> np.ndarray:
     """Warp screen points by eqs. (1)–(4) of paper §5, with §6.3 marker points and §6.4.
 
@@ -491,6 +493,11 @@ def warp_screen_points(
         c_i(t) in float32 and sums eq. (4) as one matrix product, using that eq. (1) is
         affine in p: q_i(t) = p + (A - I)(p - M) + (D - M) with A = x̂_d x̂_mᵀ + ŷ_d ŷ_mᵀ.
         They agree to about 1e-7 of the drawing's size.
+    exact : bool
+        Add the second stage (:mod:`celtex.nodes.warp_exact`): eq. (4)'s residuals at the
+        marker samples, interpolated by a field that is 0 farther than ``exact_radius`` (ρ,
+        relative to ``reference_length``) from every sample, so that every sample of every
+        marker lands on its drawing point. False is the paper's warp as printed.
 
     Returns
     -------
@@ -543,6 +550,13 @@ def warp_screen_points(
         unreached = ~np.isfinite(to_points).any(axis=0)
         if np.any(unreached):
             q[unreached] = kernel(p_xy[unreached], p_world[unreached], None, distance="world")
+    if exact:
+        residuals = systems.drawing_xy - kernel(systems.model_xy, systems.model_P,
+                                                None if to_points is None else surface_distances.between_sources.T)
+        screen = distance == "screen"
+        q += exact_correction(p_xy if screen else p_world, pairs, systems.model_xy if screen else systems.model_P,
+                              residuals, radius=exact_radius, length=reference_length, screen=screen,
+                              distances=to_points)
     return q
 
 
@@ -672,8 +686,8 @@ def warp_mesh_points(
 
     Projects the undeformed vertices, warps their screen points with
     :func:`warp_screen_points` (``options`` pass through: epsilon, f, ordinate_adjustment,
-    epsilon_adj, f_adj, method, reference_length) and puts each vertex back on the camera ray
-    through its warped point at its original depth.
+    epsilon_adj, f_adj, method, reference_length, exact, exact_radius) and puts each vertex
+    back on the camera ray through its warped point at its original depth.
 
     Parameters
     ----------
@@ -955,7 +969,7 @@ class WarpNode(NodeType):
     """Step (e): the depth-preserving warp of the model onto the drawing (§5, §6)."""
 
     name = "warp"
-    version = 1
+    version = 2  # 2: exact at the markers (warp_exact) unless exact = false
     doc = "Warp the model in the image plane so its markers land on the drawing markers, keeping depth (§5, §6)."
     frame_varying = False
     inputs = (
@@ -974,6 +988,10 @@ class WarpNode(NodeType):
         Param("ordinate_adjustment", "bool", True, "adjust the drawing ordinates to the artwork (§6.4)"),
         Param("epsilon_adj", "float", 1e-4, "ε′ of the §6.4 contribution", range=(1e-12, None)),
         Param("f_adj", "float", 2.5, "f′ of the §6.4 contribution", range=(0.0, 16.0)),
+        Param("exact", "bool", True, "hit every marker sample: eq. (4)'s misses at the markers interpolated and "
+              "added (warp_exact); false is the paper's weighted average alone"),
+        Param("exact_radius", "float", 0.25, "ρ of the exact stage: eq. (4) is left as it is farther than this from "
+              "every marker (relative to the model's size, like ε)", range=(1e-3, None)),
     )
     outputs = (Output("mesh", "usd", "an over of the model mesh's points, time-sampled at the frame (schemas/files/warp.md)"),)
 
@@ -995,10 +1013,15 @@ class WarpNode(NodeType):
                               samples=p["samples"], periodic=periodic)
         if not pairs:
             raise BadInput(f"no marker pairs under {p['pairs']}")
+        if p["exact"]:
+            for a, b, gap, (x, y) in conflicts(pairs, radius=p["exact_radius"], length=_diagonal(mesh.points)):
+                ctx.log(f"marker pairs {a!r} and {b!r} share a model point, but their drawing markers are {gap:.1f} "
+                        f"px apart there (near {x:.0f}, {y:.0f}); the exact warp meets both halfway")
         try:
             warped = warp_mesh_points(mesh.points, camera, pairs, triangles=mesh.triangles, distance=p["distance"],
                                       epsilon=p["epsilon"], f=p["f"], ordinate_adjustment=p["ordinate_adjustment"],
-                                      epsilon_adj=p["epsilon_adj"], f_adj=p["f_adj"])
+                                      epsilon_adj=p["epsilon_adj"], f_adj=p["f_adj"], exact=p["exact"],
+                                      exact_radius=p["exact_radius"])
         except ValueError as exc:
             raise BadInput(str(exc)) from None
         world = replace(mesh, points=warped).source_points()
