@@ -31,3 +31,4 @@ def register(registry) -> None:
     # wherever celtex is installed
     registry.add_search_path(Path(__file__).resolve().parent / "layers")
     registry.standard_graph = "celtex/standard_graph.usda"
+

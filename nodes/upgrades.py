@@ -99,9 +99,35 @@ def scan_1_to_2(spec) -> None:
             Sdf.AttributeSpec(spec, f"inputs:{name}", type_name).default = value
 
 
+def warp_1_to_2(spec) -> None:
+    """warp v1 -> v2: v2 is exact at the markers by default (``inputs:exact``, nodes/warp_exact.py);
+    an opinion written for v1 says ``exact = false`` where it says nothing, so a shot renders
+    as it did until its author turns the correction on."""
+    from pxr import Sdf
+
+    if "inputs:exact" not in spec.properties:
+        Sdf.AttributeSpec(spec, "inputs:exact", Sdf.ValueTypeNames.Bool).default = False
+
+
+def render_1_to_2(spec) -> None:
+    """render v1 -> v2: the texture's colour space is read from the file by default (``auto``)
+    and each axis has a wrap mode (``auto``: repeat on a periodic axis, clamp otherwise). v1
+    converted from sRGB unless told otherwise and repeated both axes: an opinion written for
+    v1 says so where it says nothing, so a shot renders as it did."""
+    from pxr import Sdf
+
+    for name, value in (("texture_colourspace", "sRGB Encoded Rec.709 (sRGB)"), ("wrap_u", "repeat"),
+                        ("wrap_v", "repeat")):
+        if f"inputs:{name}" not in spec.properties:
+            kind = Sdf.ValueTypeNames.String if name == "texture_colourspace" else Sdf.ValueTypeNames.Token
+            Sdf.AttributeSpec(spec, f"inputs:{name}", kind).default = value
+
+
 def register(registry) -> None:
     """Register the upgrades of celtex's node types (called from :func:`celtex.nodes.register`)."""
     registry.register_upgrade("scan", 1, scan_1_to_2)
+    registry.register_upgrade("warp", 1, warp_1_to_2)
+    registry.register_upgrade("render", 1, render_1_to_2)
     registry.register_upgrade("composite", 1, composite_1_to_2)
     registry.register_output_upgrade("composite", 1, composite_outputs_1_to_2)
     registry.register_upgrade("contact_row", 2, contact_row_2_to_3)
