@@ -198,7 +198,7 @@ def _fold_effect(root: Path, weight: float = 1.0, **params) -> tuple[float, floa
     root.mkdir()
     scene = Scene(root)
     add_fold(scene, weight=weight)
-    before, after = scene.warp(**params)
+    before, after = scene.warp(exact=False, **params)  # the paper's eqs. (3)-(4) alone: the exact stage would hide them
     moved = after - before
     st = scene.mesh.st[np.argsort(scene.mesh.source_point)]
     on_fold = (np.abs(st[:, 0] - 0.5) < 1e-9) & (st[:, 1] > 0.3 + 1e-9) & (st[:, 1] < 0.7 - 1e-9)
