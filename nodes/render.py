@@ -72,6 +72,41 @@ void main() {
 }
 """
 
+# The box filter, on the GPU: one fragment per image pixel averages its s x s samples'
+# premultiplied colour and takes the nearest covered sample's depth (a data pass: never
+# averaged across a silhouette). Reading back only the filtered pixels instead of s^2 times
+# as many samples, and filtering them in numpy, was most of a 2K render's time.
+_RESOLVE_VERTEX_SHADER = """
+#version 330
+void main() {  // one triangle that covers the viewport
+    vec2 corner = vec2(float((gl_VertexID & 1) << 2), float((gl_VertexID & 2) << 1)) - 1.0;
+    gl_Position = vec4(corner, 0.0, 1.0);
+}
+"""
+
+_RESOLVE_FRAGMENT_SHADER = """
+#version 330
+uniform sampler2D sample_rgba;
+uniform sampler2D sample_depth;
+uniform int s;
+layout(location = 0) out vec4 out_rgba;
+layout(location = 1) out float out_depth;
+void main() {
+    ivec2 first = ivec2(gl_FragCoord.xy) * s;
+    vec4 total = vec4(0.0);
+    float nearest = 0.0;  // 0: no covered sample yet
+    for (int j = 0; j < s; ++j) {
+        for (int i = 0; i < s; ++i) {
+            total += texelFetch(sample_rgba, first + ivec2(i, j), 0);
+            float d = texelFetch(sample_depth, first + ivec2(i, j), 0).r;
+            if (d > 0.0 && (nearest == 0.0 || d < nearest)) nearest = d;
+        }
+    }
+    out_rgba = total / float(s * s);
+    out_depth = nearest;
+}
+"""
+
 #: How a texture axis wraps outside [0, 1], as ``UsdUVTexture``'s ``wrapS``/``wrapT``:
 #: ``repeat`` tiles it, ``clamp`` repeats the edge texels, ``mirror`` tiles it reflected
 #: every other time, ``black`` is transparent black (premultiplied (0, 0, 0, 0)) outside.
@@ -230,25 +265,37 @@ def render_textured(
         depth_value_target = own(ctx.texture(target_size, 1, dtype="f4"))
         depth_target = own(ctx.depth_texture(target_size))
         framebuffer = own(ctx.framebuffer([colour_target, depth_value_target], depth_target))
-        framebuffer.use()
-        framebuffer.viewport = (0, 0, *target_size)
+        resolve = _resolve_program()
+        resolved_size = (width, band_rows)
+        resolved = own(ctx.framebuffer([own(ctx.texture(resolved_size, 4, dtype="f4")),
+                                        own(ctx.texture(resolved_size, 1, dtype="f4"))]))
+        resolve_vao = own(ctx.vertex_array(resolve, []))
+        # units 1 and 2: unit 0 keeps the last texture sampler bound, whose mipmap filter would
+        # make the unmipmapped sample targets incomplete (texelFetch would read 0)
+        resolve["sample_rgba"].value, resolve["sample_depth"].value, resolve["s"].value = 1, 2, s
         ctx.disable(ctx.CULL_FACE | ctx.BLEND)
-        ctx.enable(ctx.DEPTH_TEST)
         ctx.depth_func = "<"
         for row0 in range(0, height, band_rows):
             rows = min(band_rows, height - row0)
+            framebuffer.use()
+            framebuffer.viewport = (0, 0, *target_size)
+            ctx.enable(ctx.DEPTH_TEST)
             framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
             program["projection"].write(projection_uniform(camera, rows=(row0, row0 + band_rows)))
             for sampler, mirror, vao in draws:
                 sampler.use(location=0)
                 program["mirror"].value = mirror
                 vao.render()
-            samples_rgba = read_attachment(framebuffer, 0, 4)[: rows * s]
-            samples_depth = read_attachment(framebuffer, 1, 1)[: rows * s, :, 0]
+            resolved.use()
+            resolved.viewport = (0, 0, *resolved_size)
+            ctx.disable(ctx.DEPTH_TEST)
+            colour_target.use(location=1)
+            depth_value_target.use(location=2)
+            resolve_vao.render(vertices=3)
             band = slice(row0, row0 + rows)
-            rgba[band] = samples_rgba.reshape(rows, s, width, s, 4).mean(axis=(1, 3), dtype=np.float64)
-            samples_depth = np.where(samples_depth > 0.0, samples_depth, np.float32(np.inf))
-            depth[band] = samples_depth.reshape(rows, s, width, s).min(axis=(1, 3))
+            rgba[band] = read_attachment(resolved, 0, 4)[:rows]
+            band_depth = read_attachment(resolved, 1, 1)[:rows, :, 0]
+            depth[band] = np.where(band_depth > 0.0, band_depth, np.float32(np.inf))
     return rgba, depth
 
 
@@ -256,6 +303,12 @@ def render_textured(
 def _program():
     """The textured-render shader program, compiled once in the process's (cached) context."""
     return gl_context().program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
+
+
+@functools.cache
+def _resolve_program():
+    """The box filter's shader program (:data:`_RESOLVE_FRAGMENT_SHADER`), compiled once."""
+    return gl_context().program(vertex_shader=_RESOLVE_VERTEX_SHADER, fragment_shader=_RESOLVE_FRAGMENT_SHADER)
 
 
 #: ``oiio:ColorSpace`` names that older OpenImageIO releases wrote and the OCIO config does
