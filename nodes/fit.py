@@ -41,9 +41,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.ndimage import gaussian_filter1d, uniform_filter1d
-from scipy.sparse.linalg import spsolve
 from scipy.spatial import cKDTree
 
 from celtex.graph.declare import Input, NodeType, Output, Param
@@ -166,34 +164,32 @@ def _initial_parameters(pts: np.ndarray, closed: bool) -> np.ndarray:
         return bspline.chord_length_parameters(pts, closed=closed)
 
 
-def _second_differences(n_ctrl: int, closed: bool) -> sp.csr_array:
-    eye = sp.identity(n_ctrl, format="csr")
+def _second_differences(n_ctrl: int, closed: bool) -> np.ndarray:
+    """The second-difference operator (dense): (K, K) cyclic when closed, (K - 2, K) open."""
+    eye = np.eye(n_ctrl)
     if closed:
-        shift = sp.csr_array((np.ones(n_ctrl), (np.arange(n_ctrl), (np.arange(n_ctrl) + 1) % n_ctrl)),
-                             shape=(n_ctrl, n_ctrl))
-        return sp.csr_array(shift - 2 * eye + shift.T)
-    return sp.csr_array(eye[2:] - 2 * eye[1:-1] + eye[:-2])
+        return np.roll(eye, 1, axis=1) - 2 * eye + np.roll(eye, -1, axis=1)
+    return eye[2:] - 2 * eye[1:-1] + eye[:-2]
 
 
 def _solve(design, targets: np.ndarray, fixed: dict[int, np.ndarray], closed: bool) -> np.ndarray:
     """Control values (K, D) minimising |B c - targets|^2 + small * |D2 c|^2, with ``fixed`` rows held.
 
-    The normal matrix is banded (cyclically, when closed): a sparse solve keeps a search up
-    to hundreds of control points cheap.
+    The normal matrix is K x K with K at most a few hundred (the count search's range): it
+    is formed from the sparse design matrix once and solved dense (LU), which costs
+    less than the bookkeeping of a sparse solve at every count the search tries.
     """
     n_rows, n_ctrl = design.shape
     d2 = _second_differences(n_ctrl, closed)
-    gram = sp.csc_array(design.T @ design + _REGULARIZATION * max(n_rows / n_ctrl, 1.0) * (d2.T @ d2))
+    gram = (design.T @ design).toarray() + _REGULARIZATION * max(n_rows / n_ctrl, 1.0) * (d2.T @ d2)
     rhs = np.asarray(design.T @ targets)
     ctrl = np.zeros((n_ctrl, targets.shape[1]))
     free = np.ones(n_ctrl, dtype=bool)
     for index, value in fixed.items():
         ctrl[index] = value
         free[index] = False
-    free_ix, held_ix = np.nonzero(free)[0], np.nonzero(~free)[0]
-    rhs_free = rhs[free_ix] - (gram[free_ix][:, held_ix] @ ctrl[held_ix] if len(held_ix) else 0.0)
-    solved = spsolve(sp.csc_array(gram[free_ix][:, free_ix]), rhs_free)
-    ctrl[free_ix] = np.asarray(solved).reshape(len(free_ix), -1)
+    rhs_free = rhs[free] - gram[np.ix_(free, ~free)] @ ctrl[~free]
+    ctrl[free] = np.linalg.solve(gram[np.ix_(free, free)], rhs_free)
     return ctrl
 
 
