@@ -3,14 +3,10 @@
     .venv/bin/python bench/quality.py --case curl [--figure bench/results/quality_curl.png]
 
 For a case of truth_cases.py the *drawing* is the deformed model: its uv-image is the truth,
-and its silhouette and border markers — found, fitted and ghostbusted by celtex's own
-find_chains, fit_chain and ghostbust (§4.1–4.3) — are the drawing markers. Each is paired
-with the curve on the *undeformed* model through the same st, lifted onto it by
-surface_lift.lift_st (for a border, the model's own border; for a fold or a silhouette that
-the crude model lacks there, the extra marker an artist would add by §6.3, lifted as the
-warp node lifts one), so every method gets the same, exact correspondences and the
-figures measure how each fills in between the markers. The drawing is then textured from
-the undeformed model by
+and its silhouette and border markers are the drawing markers, each paired with the
+undeformed model's curve through the same st (tests/truth_markers.py), so every method gets
+the same, exact correspondences and the figures measure how each fills in between the
+markers. The drawing is then textured from the undeformed model by
 
 - ``celtex world`` / ``celtex surface``: warp_mesh_points (§5, §6.4) with world-space or
   surface distance, the warped model rendered z-buffered (forward mapping, §5.3);
@@ -33,43 +29,29 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import sys  # noqa: E402
 from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
 import image_warps  # noqa: E402
 from timing import emit, timed  # noqa: E402
 from truth_cases import CASES, TruthCase  # noqa: E402
 
-from celtex.nodes.fit import fit_chain  # noqa: E402
-from celtex.nodes.ghostbust import ghostbust  # noqa: E402
-from celtex.nodes.mesh import border_labels  # noqa: E402
-from celtex.nodes.silhouette import find_chains  # noqa: E402
-from celtex.nodes.surface_lift import lift_st  # noqa: E402
-from celtex.nodes.uv_render import render_uv_image  # noqa: E402
-from celtex.nodes.warp import MarkerPairSamples, pair_samples_from_polylines, warp_mesh_points  # noqa: E402
+from truth_markers import truth_marker_pairs  # noqa: E402
 
-SAMPLES = 256  # per marker, the warp node's default
+from celtex.nodes.uv_render import render_uv_image  # noqa: E402
+from celtex.nodes.warp import MarkerPairSamples, warp_mesh_points  # noqa: E402
 METHODS = ("celtex world", "celtex surface", "TPS", "Beier-Neely")
 
 
 def marker_pairs(case: TruthCase, truth: dict) -> list[MarkerPairSamples]:
-    """Drawing markers from the truth's uv-image, each paired with the undeformed model's
-    curve through the same st, lifted onto it as the warp node lifts §6.3 extra markers."""
-    chains = find_chains(truth, periodic=case.periodic, borders=border_labels(case.deformed))
-    markers = ghostbust([fit_chain(c, periodic=case.periodic) for c in chains], periodic=case.periodic)
-    pairs = []
-    for k, marker in enumerate(markers):
-        t = np.linspace(0.0, 1.0, 4 * SAMPLES, endpoint=not marker.closed)
-        st = marker.evaluate_st(t)
-        P = lift_st(case.model, st)
-        xy, _ = case.camera.project(P)
-        st[:, list(np.flatnonzero(case.periodic))] %= 1.0
-        pairs.append(pair_samples_from_polylines(f"{marker.label}#{k}", xy, P, st, marker.evaluate(t),
-                                                 samples=SAMPLES, closed=marker.closed, st_periodic=case.periodic))
-    return pairs
+    """The case's exact marker pairs (tests/truth_markers.py)."""
+    return truth_marker_pairs(case.model, case.deformed, truth, case.camera, case.periodic)
 
 
 def celtex_warp(case: TruthCase, pairs, distance: str) -> dict:

@@ -5,7 +5,8 @@
 Runs stages.py (per-stage timings at 512², 1024², 2048² with a 20k-triangle carpet, and at
 1024² with about 2k, 20k and 200k triangles), shot.py (the ball shot cold, warm and after a
 one-stroke edit, with 1 and 2 local workers, and with Dask where ``celtex render`` has
-``--scheduler``), quality.py (the ground-truth yardstick) and the per-stage scripts
+``--scheduler``), quality.py (the ground-truth yardstick), coherence.py (swimming and
+boiling on ground-truth sequences) and the per-stage scripts
 bench_*.py, each as a separate Python process so that no measurement inherits another's
 caches, compiled shaders or memory. It prints the report and writes it, with the raw
 results (results.json), the plots and the quality pictures, to bench/results/.
@@ -31,6 +32,7 @@ CELTEX = Path(sys.executable).with_name("celtex")
 RESOLUTIONS, TRIANGLES = (512, 1024, 2048), (2_000, 20_000, 200_000)
 BASE_TRIANGLES, BASE_SIZE = 20_000, 1024
 QUALITY_CASES = ("control", "ball", "stairs", "curl")
+COHERENCE_SEQUENCES = ("ball-bounce", "curl-roll")
 STAGES = ("uv_render", "silhouette", "fit", "ghostbust", "trace", "warp", "render", "composite")
 
 
@@ -123,6 +125,18 @@ def quality_table(rows: list[dict]) -> list[str]:
         for method, m in r["methods"].items():
             lines.append(f"| {r['case']} | {method} | {m['st_error_mean']:.4f} | {m['st_error_p95']:.4f} | "
                          f"{m['wrong_side']:.2%} | {m['coverage_error']:.2%} |")
+    return lines
+
+
+def coherence_table(rows: list[dict]) -> list[str]:
+    lines = ["| sequence | method | swim inside (mean / p95) | swim along the outline | boil inside | "
+             "boil along the outline | mean \\|Δst\\| |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        for method, m in r["methods"].items():
+            pair = lambda name: f"{m[name + '_mean']:.4f} / {m[name + '_p95']:.4f}"  # noqa: E731
+            lines.append(f"| {r['sequence']} ({r['frames']} frames) | {method} | {pair('swim_inside')} | "
+                         f"{pair('swim_outline')} | {pair('boil_inside')} | {pair('boil_outline')} | "
+                         f"{m['st_error_mean']:.4f} |")
     return lines
 
 
@@ -235,8 +249,9 @@ def main() -> None:
         shots.append(measure("shot.py", "--workers", "2", "--scheduler", "dask", *shot_repeats))
     quality = [measure("quality.py", "--case", case, "--figure", str(RESULTS / f"quality_{case}.png"))
                for case in QUALITY_CASES]
-    by_size, by_triangles, shots, quality = ([r for r in rows if r is not None]
-                                             for rows in (by_size, by_triangles, shots, quality))
+    coherence = [measure("coherence.py", "--sequence", name) for name in COHERENCE_SEQUENCES]
+    by_size, by_triangles, shots, quality, coherence = ([r for r in rows if r is not None]
+                                                        for rows in (by_size, by_triangles, shots, quality, coherence))
     transcripts = {p.name: transcript(p) for p in sorted(HERE.glob("bench_*.py"))}
     pngs = plots(by_size, by_triangles, shots, quality)
 
@@ -285,6 +300,15 @@ def main() -> None:
         "Pictures: " + ", ".join(f"`quality_{c}.png`" for c in QUALITY_CASES) + "; plots: "
         + ", ".join(f"`{p}`" for p in pngs) + ".",
         "",
+        "## Temporal coherence on ground-truth sequences (`bench/coherence.py`)",
+        "",
+        "Each frame as above, the drawing and the crude model moving at a steady rate. Swim: the change "
+        "from one frame to the next of the texture's slip (estimate − truth) at a surface point, the truth's "
+        "own motion taken out (`tests/temporal_coherence.py`); boil: its second difference, the jitter left "
+        "once a steady drift is taken out. st units; a slip fixed on the surface measures about 0.0002.",
+        "",
+        *coherence_table(coherence),
+        "",
         "## Per-stage scripts",
         "",
     ]
@@ -296,7 +320,8 @@ def main() -> None:
     text = "\n".join(report) + "\n"
     (RESULTS / "bench.md").write_text(text)
     (RESULTS / "results.json").write_text(json.dumps({"stages_by_size": by_size, "stages_by_triangles": by_triangles,
-                                                      "shot": shots, "quality": quality}, indent=1))
+                                                      "shot": shots, "quality": quality,
+                                                      "coherence": coherence}, indent=1))
     print(text)
     if FAILURES:
         sys.exit(f"bench: {len(FAILURES)} measurement(s) failed (listed at the end of the report)")

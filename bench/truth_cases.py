@@ -91,3 +91,37 @@ def control() -> TruthCase:
 
 
 CASES = {"control": control, "ball": ball, "stairs": stairs, "curl": curl}
+
+
+def ball_bounce(frames: int = 12, width: int = WIDTH, height: int = HEIGHT) -> list[TruthCase]:
+    """The ball rolling to the right at a steady speed as it squashes steadily more on
+    contact (Figure 11's motion, 0 to 0.3): the crude model rolls with the drawing but never
+    squashes. Steady, so a coherent method's slip drifts steadily and its second difference
+    (boil, tests/temporal_coherence.py) is jitter, not acceleration."""
+    model = uv_sphere(1.0, 64, 32)
+    camera = look_at_camera((0.0, 0.6, 6.0), (0.0, -0.2, 0.0), vertical_fov_deg=30.0, width=width, height=height)
+    cases = []
+    for k, phase in enumerate(np.linspace(0.0, 1.0, frames)):
+        squash = 0.3 * phase
+        move, turn = np.array([-0.8 + 1.6 * phase, 0.0, 0.0]), -1.6 * phase  # rolls: turns as it goes
+        c, s_ = np.cos(turn), np.sin(turn)
+        rolled = model.points @ np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]).T + move
+        contact = move + [0.0, -1.0, 0.0]
+        deformed = contact + (rolled - contact) * [1.0 + squash, 1.0 - squash, 1.0 + squash]
+        cases.append(TruthCase(f"ball-bounce:{k}", replace(model, points=rolled), replace(model, points=deformed),
+                               camera, (True, False), f"rolling ball squashed {squash:.2f}"))
+    return cases
+
+
+def curl_roll(frames: int = 12, width: int = WIDTH, height: int = HEIGHT) -> list[TruthCase]:
+    """Figure 3's carpet rolling its back on at a steady rate from half a turn to 1.125
+    turns; the crude model keeps its half turn."""
+    model = bent_sheet(2.0, 3.0, 1.0, 40, 150, curl_turns=0.55)
+    camera = look_at_camera((0.9, 1.3, 4.4), (0.0, 0.35, 0.0), vertical_fov_deg=40.0, width=width, height=height)
+    return [TruthCase(f"curl-roll:{k}", model, bent_sheet(2.0, 3.0, 1.0, 40, 150, curl_turns=turns), camera,
+                      (False, False), f"carpet rolled {turns:.2f} turns")
+            for k, turns in enumerate(np.linspace(0.55, 1.125, frames))]
+
+
+#: Ground-truth sequences for the temporal-coherence measure (bench/coherence.py).
+SEQUENCES = {"ball-bounce": ball_bounce, "curl-roll": curl_roll}
