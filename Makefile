@@ -45,8 +45,9 @@ demo: setup
 	@echo "frames:        sample_shots/ball/render/ball.####.exr (scene-linear) and ball.####.png (preview)"
 	@echo "contact sheet: sample_shots/ball/render/ball_contact_sheet.png"
 
+# one pytest worker per core; a test file's tests stay on one worker (they share its module fixtures)
 test: setup
-	$(PY) -m pytest
+	$(PY) -m pytest -n auto --dist loadfile
 
 bench: setup
 	@$(PY) -c 'import matplotlib' 2>/dev/null || $(call quietly,$(PY) -m pip install -q -e '$(BENCH_EXTRAS)')
