@@ -18,13 +18,14 @@ def register(registry) -> None:
     from celtex.nodes.render import RenderNode
     from celtex.nodes.scan import ScanNode
     from celtex.nodes.silhouette import SilhouetteNode
+    from celtex.nodes.stmap import StMapNode
     from celtex.nodes.trace import TraceNode
     from celtex.nodes.uv_render import UvRenderNode
     from celtex.nodes.upgrades import register as register_upgrades
     from celtex.nodes.warp import WarpNode
 
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
-                      WarpNode, RenderNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
+                      WarpNode, RenderNode, StMapNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
         registry.register(node_type)
     register_upgrades(registry)  # shots written for older versions of these types
     # layers/ is a USD search path: shots sublayer @celtex/standard_graph.usda@, found

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from pxr import Sdf, Usd
 from hashes_valid import check_hashes_valid
-from sample_shots import copy_sample_shot
+from sample_shots import add_output, copy_sample_shot
 from toy_nodes import ToyPeek, ToyPeekAround
 from test_fallible import write as write_fallible_shot
 from test_messages import SHOT as WARNING_SHOT
@@ -26,13 +26,16 @@ from celtex.graph.shot import Node, Shot, load_shot
 
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory):
-    """The ball (every celtex node type) and the toy shots (every toy type), frames 1-2
-    rendered: their tasks for frame 1, and their per-shot tasks, by node type."""
+    """The ball (every celtex node type: it delivers its ST-map here too) and the toy shots
+    (every toy type), frames 1-2 rendered: their tasks for frame 1, and their per-shot tasks,
+    by node type."""
     folder = tmp_path_factory.mktemp("shots")
+    ball = copy_sample_shot("ball", folder)
+    add_output(ball, "StMap", "/Graph/StMap.outputs:stmap", "render/ball_stmap.####.exr")
     (folder / "warning").mkdir()
     (folder / "warning" / "shot.usda").write_text(WARNING_SHOT)
     tasks = {}
-    for path in (copy_sample_shot("ball", folder), write_toy_shot(folder / "toy", frames=2, per_shot=True),
+    for path in (ball, write_toy_shot(folder / "toy", frames=2, per_shot=True),
                  folder / "warning" / "shot.usda", write_fallible_shot(folder / "fallible", fail_frame=-1)):
         assert main(["render", str(path), "--frames", "1-2", "--quiet"]) == 0
         shot = load_shot(path)
