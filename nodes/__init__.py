@@ -11,6 +11,7 @@ from pathlib import Path
 
 def register(registry) -> None:
     """Register celtex's own node types with the engine's registry."""
+    from celtex.nodes.aovs import AovsNode, StMapNode
     from celtex.nodes.composite import CompositeNode, PreviewNode
     from celtex.nodes.contact_sheet import ContactRowNode, ContactSheetNode
     from celtex.nodes.fit import FitNode
@@ -18,14 +19,13 @@ def register(registry) -> None:
     from celtex.nodes.render import RenderNode
     from celtex.nodes.scan import ScanNode
     from celtex.nodes.silhouette import SilhouetteNode
-    from celtex.nodes.stmap import StMapNode
     from celtex.nodes.trace import TraceNode
     from celtex.nodes.uv_render import UvRenderNode
     from celtex.nodes.upgrades import register as register_upgrades
     from celtex.nodes.warp import WarpNode
 
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
-                      WarpNode, RenderNode, StMapNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
+                      WarpNode, RenderNode, StMapNode, AovsNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
         registry.register(node_type)
     register_upgrades(registry)  # shots written for older versions of these types
     # layers/ is a USD search path: shots sublayer @celtex/standard_graph.usda@, found

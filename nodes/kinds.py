@@ -20,6 +20,7 @@ MARKERS = WireKind("markers", "usd", "fitted marker curves, cubic B-splines as N
 MESH_OVER = WireKind("mesh_over", "usd", "an over of the model mesh's points: the warped model (§5, warp.md)")
 BEAUTY = WireKind("beauty", "exr", "a rendered layer: premultiplied ACEScg RGBA and Z depth (§3e, render.md)")
 STMAP = WireKind("stmap", "exr", "texture coordinates per pixel for a compositor's STMap: R = s, G = t, A = coverage (stmap.md)")
+AOVS = WireKind("aovs", "exr", "the warped model's data passes: A, Z, N, P in camera space, st, id (aovs.md)")
 FRAME = WireKind("frame", "exr", "the finished frame: premultiplied ACEScg RGBA (§3f, composite.md)")
 PREVIEW = WireKind("preview", "png", "display code values of an image through an OCIO display and view (composite.md)")
 CONTACT_ROW = WireKind("contact_row", "png", "one frame's row of a contact sheet")

@@ -122,7 +122,7 @@ def render_uv_image(
     no_triangles = [np.zeros(0, np.int64)]
     triangle_id = np.concatenate([np.full(len(m.triangles), i, np.int64) for m, i in pairs] or no_triangles)
     triangle_face = np.concatenate([m.face_index for m, _ in pairs] or no_triangles)
-    st_depth, world, triangle = _rasterize([m for m, _ in pairs], camera)
+    st_depth, world, triangle = rasterize([m for m, _ in pairs], camera)
 
     covered = triangle > 0
     hit = triangle[covered] - 1
@@ -140,12 +140,13 @@ def render_uv_image(
     return {name: np.ascontiguousarray(passes[name]) for name in UV_PASSES}
 
 
-def _rasterize(meshes: list[TriMesh], camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def rasterize(meshes: list[TriMesh], camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Draw all meshes in one z-buffered call; read back (u, v, Z), P and triangle index + 1.
 
     The triangle index is ``gl_PrimitiveID`` of the single draw over the concatenated
     meshes, so it indexes the concatenated triangle list exactly (an integer target, never
-    interpolated); 0 marks an uncovered pixel.
+    interpolated); 0 marks an uncovered pixel. One sample at each pixel centre; the data
+    passes of the warped model (``celtex.nodes.aovs``) are drawn by it too.
     """
     ctx = gl_context()
     width, height = camera.width, camera.height

@@ -26,12 +26,13 @@ from celtex.graph.shot import Node, Shot, load_shot
 
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory):
-    """The ball (every celtex node type: it delivers its ST-map here too) and the toy shots
+    """The ball (every celtex node type: it delivers its ST-map and AOVs here too) and the toy shots
     (every toy type), frames 1-2 rendered: their tasks for frame 1, and their per-shot tasks,
     by node type."""
     folder = tmp_path_factory.mktemp("shots")
     ball = copy_sample_shot("ball", folder)
     add_output(ball, "StMap", "/Graph/StMap.outputs:stmap", "render/ball_stmap.####.exr")
+    add_output(ball, "Aovs", "/Graph/Aovs.outputs:aovs", "render/ball_aovs.####.exr")
     (folder / "warning").mkdir()
     (folder / "warning" / "shot.usda").write_text(WARNING_SHOT)
     tasks = {}

@@ -1,4 +1,4 @@
-"""The ST-map (nodes/stmap.py): st per pixel in a compositor's convention, and the proof that
+"""The ST-map (nodes/aovs.py): st per pixel in a compositor's convention, and the proof that
 a compositor's lookup through it gives celtex's own render back (issue 16)."""
 
 import numpy as np
@@ -11,7 +11,7 @@ from celtex.nodes.camera import look_at_camera
 from celtex.nodes.imageio import read_image
 from celtex.nodes.mesh import uv_sphere
 from celtex.nodes.render import TexturedMesh, render_textured
-from celtex.nodes.stmap import st_map
+from celtex.nodes.aovs import st_map
 from celtex.nodes.uv_render import render_uv_image
 
 
