@@ -3,6 +3,7 @@
 import json
 import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 
@@ -31,6 +32,19 @@ def test_prim_definitions_are_found_in_the_schema_registry():
     assert "resolution" in shot.GetPropertyNames()
     stage = Usd.Stage.CreateInMemory()
     assert tuple(stage.DefinePrim("/Shot", "CeltexShot").GetAttribute("resolution").Get()) == (512, 512)
+
+
+def test_every_node_of_the_standard_graph_is_a_prim_of_its_type_s_schema():
+    from celtex.graph.registry import registry
+    from celtex.nodes import register
+
+    layers = Path(register.__code__.co_filename).parent / "layers"
+    stage = Usd.Stage.Open(str(layers / "celtex" / "standard_graph.usda"))
+    nodes = [p for p in stage.Traverse() if p.HasAttribute("node:type")]
+    assert len(nodes) >= 14  # measured 15
+    for prim in nodes:
+        node_type = registry().get(prim.GetAttribute("node:type").Get())
+        assert prim.GetTypeName() == node_type.schema_name(), (str(prim.GetPath()), prim.GetTypeName())
 
 
 def test_every_builtin_parameter_default_is_in_the_schema():
