@@ -1,6 +1,7 @@
 """celtex.nodes' subcommands of ``celtex``, added through the ``celtex.commands`` entry point
 (graph/cli.py): ``celtex markers list|preview`` (:mod:`celtex.nodes.markers_view`) and
-``celtex markers auto`` (:mod:`celtex.nodes.markers_auto`).
+``celtex markers auto`` (:mod:`celtex.nodes.markers_auto`), ``celtex export``
+(:mod:`celtex.nodes.export`).
 
 Kept light: building the parser imports no stage; a command imports what it runs.
 """
@@ -20,7 +21,7 @@ def _lazy(name: str, module: str = "markers_view"):
 
 
 def add_commands(subparsers) -> None:
-    """The ``celtex.commands`` entry point: adds ``celtex markers list|preview|auto``."""
+    """The ``celtex.commands`` entry point: adds ``celtex markers list|preview|auto|...`` and ``celtex export``."""
     from celtex.graph.cli import add_shot_arguments
 
     markers = subparsers.add_parser("markers", help="see a frame's model markers, strokes, traces and pairs; "
@@ -52,3 +53,13 @@ def add_commands(subparsers) -> None:
                    help="skip a pair whose curve found ink along less than this share of it (default 0.5)")
     p.add_argument("--warp", metavar="NODE", help="only this warp node's markers (default: every warp's)")
     p.set_defaults(func=_lazy("cmd_auto", "markers_auto"))
+    p = add_shot_arguments(subparsers.add_parser(
+        "export", help="write the warped model over the frames, with the shot camera, as one animated USD (§9.2)",
+        description="The warped model of each warp node (or --warp NODE) over the frames, its topology and st from "
+                    "the shot and its points time-sampled in world space, and the shot camera, in one self-contained "
+                    "USD layer that opens in usdview. The frames come through the cache as a render has them. It is "
+                    "meant to be seen from the shot camera: the warp moves each vertex along its camera ray."))
+    p.add_argument("--frames", help="frames, e.g. 1-12 or 1,3,5-8 (default: all)")
+    p.add_argument("--warp", metavar="NODE", help="only this warp node's model (default: every warp's)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="the USD layer to write (.usda, .usdc or .usd)")
+    p.set_defaults(func=_lazy("cmd_export", "export"))
