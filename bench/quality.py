@@ -18,7 +18,8 @@ of |st − st_true| (st units: 0.01 is 1 % of the texture's width), the share of
 texture comes from the wrong side of a fold — the truth model's face seen at that st faces
 the other way (front against back) from the one seen at the true st — and the coverage
 error: pixels covered by exactly one of the estimate and the outline, over the outline's
-area. Prints one JSON line; ``--figure`` also writes the pictures.
+area; and the distance (px, mean and 95th percentile) from the estimate's outline to the
+truth's. Prints one JSON line; ``--figure`` also writes the pictures.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from scipy.ndimage import binary_erosion, distance_transform_edt  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
@@ -97,6 +99,18 @@ def facing_at(case: TruthCase):
     return lambda st: front[tree.query(st)[1]]
 
 
+def edge_distance(truth_covered: np.ndarray, covered: np.ndarray) -> tuple[float, float]:
+    """Mean and 95th percentile distance (px) from the estimate's outline pixels (covered, with
+    an uncovered 4-neighbour) to the nearest outline pixel of the truth."""
+    def outline(mask):
+        return mask & ~binary_erosion(mask, border_value=0)
+    mine = outline(covered)
+    if not mine.any():
+        return float("inf"), float("inf")
+    distance = distance_transform_edt(~outline(truth_covered))[mine]
+    return float(distance.mean()), float(np.percentile(distance, 95))
+
+
 def metrics(case: TruthCase, truth: dict, estimate: dict, front) -> tuple[dict, np.ndarray, np.ndarray]:
     """The yardstick's figures, the |Δst| map and the wrong-side map of one estimate."""
     outline, covered = truth["id"] > 0, estimate["id"] > 0
@@ -109,10 +123,12 @@ def metrics(case: TruthCase, truth: dict, estimate: dict, front) -> tuple[dict, 
     st_est = np.stack([estimate["u"][both], estimate["v"][both]], axis=1)
     wrong = np.zeros(outline.shape, bool)
     wrong[both] = front(st_true) != front(st_est)
+    edge, edge_p95 = edge_distance(outline, covered)
     figures = {
         "st_error_mean": float(np.nanmean(error)), "st_error_p95": float(np.nanpercentile(error, 95)),
         "wrong_side": float(wrong.sum() / both.sum()),
         "coverage_error": float(np.count_nonzero(outline ^ covered) / outline.sum()),
+        "edge_distance_mean": edge, "edge_distance_p95": edge_p95,
         "outline_pixels": int(outline.sum()),
     }
     return figures, error, wrong

@@ -31,7 +31,7 @@ RESULTS = HERE / "results"
 CELTEX = Path(sys.executable).with_name("celtex")
 RESOLUTIONS, TRIANGLES = (512, 1024, 2048), (2_000, 20_000, 200_000)
 BASE_TRIANGLES, BASE_SIZE = 20_000, 1024
-QUALITY_CASES = ("control", "ball", "stairs", "curl")
+QUALITY_CASES = ("control", "ball", "stairs", "curl", "stairs-posed", "curl-posed")
 COHERENCE_SEQUENCES = ("ball-bounce", "curl-roll")
 STAGES = ("uv_render", "silhouette", "fit", "ghostbust", "trace", "warp", "render", "composite")
 
@@ -119,12 +119,13 @@ def shot_table(rows: list[dict]) -> list[str]:
 
 
 def quality_table(rows: list[dict]) -> list[str]:
-    lines = ["| case | method | mean \\|Δst\\| | p95 \\|Δst\\| | wrong side of a fold | coverage error |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| case | method | mean \\|Δst\\| | p95 \\|Δst\\| | wrong side of a fold | coverage error | "
+             "outline to the truth's, px (mean / p95) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
         for method, m in r["methods"].items():
             lines.append(f"| {r['case']} | {method} | {m['st_error_mean']:.4f} | {m['st_error_p95']:.4f} | "
-                         f"{m['wrong_side']:.2%} | {m['coverage_error']:.2%} |")
+                         f"{m['wrong_side']:.2%} | {m['coverage_error']:.2%} | "
+                         f"{m['edge_distance_mean']:.2f} / {m['edge_distance_p95']:.2f} |")
     return lines
 
 
@@ -293,7 +294,9 @@ def main() -> None:
         "Drawing = the deformed model's outline, truth = its uv-image; markers found by celtex on the "
         "truth and paired with the undeformed model's curves through the same st. |Δst| in st units "
         "(0.01 = 1 % of the texture); wrong side: the truth model faces the other way at the estimated st; "
-        "coverage error: pixels in exactly one of the estimate and the outline, over the outline's area.",
+        "coverage error: pixels in exactly one of the estimate and the outline, over the outline's area; "
+        "outline: distance from the estimate's outline pixels to the truth's. The posed cases' crude model "
+        "is posed roughly in 3-D as the paper intends (stairs folded down 3 steps for 4, the curl rolled to 70 %).",
         "",
         *quality_table(quality),
         "",

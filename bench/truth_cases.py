@@ -10,7 +10,12 @@ effects for the texture such as self-occlusion and foreshortening"; Figures 2, 8
   so its risers face away and are hidden (Figure 8);
 - ``control``: the ball as it is, the yardstick's zero;
 - ``curl``: the carpet of Figure 3 whose half-rolled back curls on over and down in front
-  of itself (self-occlusion, and its underside showing).
+  of itself (self-occlusion, and its underside showing);
+- ``stairs-posed``, ``curl-posed``: the same drawings with the crude model posed as the
+  paper intends its models (roughly, in 3-D; the 2-D warp corrects the rest): folded down
+  3 stairs for the drawing's 4, rolled to 70 % of the drawing's roll.
+
+The flat-model cases measure what a 2-D warp can do from a model that is not posed at all.
 """
 
 from __future__ import annotations
@@ -49,15 +54,17 @@ def ball() -> TruthCase:
 STEP_TREAD, STEP_RISE, STEPS = 0.7, 0.35, 4
 
 
-def _stairs_profile(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(z, y) of the point at arc length ``s`` along a carpet going down STEPS stairs towards -z:
-    a tread of STEP_TREAD, then a riser of STEP_RISE straight down, repeated."""
-    period = STEP_TREAD + STEP_RISE
-    k = np.minimum(np.floor(s / period), STEPS - 1)
+def _stairs_profile(s: np.ndarray, steps: int = STEPS) -> tuple[np.ndarray, np.ndarray]:
+    """(z, y) of the point at arc length ``s`` along a carpet going down ``steps`` stairs towards
+    -z, as long and as deep in all as STEPS stairs: each a tread, then a riser straight down."""
+    scale = STEPS / steps
+    tread, rise = STEP_TREAD * scale, STEP_RISE * scale
+    period = tread + rise
+    k = np.minimum(np.floor(s / period), steps - 1)
     r = s - k * period
-    on_tread = r <= STEP_TREAD
-    z = -(k * STEP_TREAD + np.where(on_tread, r, STEP_TREAD))
-    y = -(k * STEP_RISE + np.where(on_tread, 0.0, np.minimum(r - STEP_TREAD, STEP_RISE)))
+    on_tread = r <= tread
+    z = -(k * tread + np.where(on_tread, r, tread))
+    y = -(k * rise + np.where(on_tread, 0.0, np.minimum(r - tread, rise)))
     return z, y
 
 
@@ -74,6 +81,17 @@ def stairs() -> TruthCase:
                      "flat carpet folded down 4 receding stairs (risers hidden)")
 
 
+def stairs_posed() -> TruthCase:
+    """The stairs with a crude model posed as an animator would rough it in: folded down 3
+    stairs where the drawing has 4 (the same length and drop). Its side borders are partly
+    hidden (behind each tread's edge, the riser), so the drawing's borders come in pieces."""
+    case = stairs()
+    z, y = _stairs_profile(case.model.st[:, 1] * (STEPS * (STEP_TREAD + STEP_RISE) - STEP_RISE), steps=3)
+    posed = replace(case.model, points=np.column_stack([case.model.points[:, 0], y, z]))
+    return replace(case, name="stairs-posed", model=posed,
+                   about="carpet down 4 stairs, the crude model folded down 3 (side borders partly hidden)")
+
+
 def curl() -> TruthCase:
     """Figure 3's carpet: the model's back rolls half a turn; the drawing's rolls on, over and down."""
     model = bent_sheet(2.0, 3.0, 1.0, 40, 150, curl_turns=0.55)
@@ -83,6 +101,14 @@ def curl() -> TruthCase:
                      "half-rolled carpet; the drawing's roll occludes itself")
 
 
+def curl_posed() -> TruthCase:
+    """The curl with a crude model rolled to about 70 % of the drawing's roll (0.79 of 1.125
+    turns), as an animator roughing in the pose, or a frame's timing off, would leave it."""
+    case = curl()
+    return replace(case, name="curl-posed", model=bent_sheet(2.0, 3.0, 1.0, 40, 150, curl_turns=0.79),
+                   about="carpet rolled 1.125 turns, the crude model rolled 0.79 (70 %)")
+
+
 def control() -> TruthCase:
     """The ball not deformed at all: every method should give the truth back (the yardstick's
     own zero: what is left is pixel sampling and marker fitting)."""
@@ -90,7 +116,8 @@ def control() -> TruthCase:
     return replace(case, name="control", deformed=case.model, about="the ball undeformed (expect about 0)")
 
 
-CASES = {"control": control, "ball": ball, "stairs": stairs, "curl": curl}
+CASES = {"control": control, "ball": ball, "stairs": stairs, "curl": curl,
+         "stairs-posed": stairs_posed, "curl-posed": curl_posed}
 
 
 def ball_bounce(frames: int = 12, width: int = WIDTH, height: int = HEIGHT) -> list[TruthCase]:
