@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from celtex.nodes.surface_distance import surface_distances  # noqa: E402
-from celtex.nodes.warp import marker_surface_distances, warp_screen_points  # noqa: E402
+from celtex.nodes.warp_equations import marker_surface_distances, warp_screen_points  # noqa: E402
 from warp_fixtures import bend, carpet, carpet_camera, carpet_curves, grid_surface, marker_pair, sphere  # noqa: E402
 
 

@@ -44,7 +44,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from celtex.nodes.mesh import TriMesh  # noqa: E402
 from celtex.nodes.render import TexturedMesh, render_textured  # noqa: E402
-from celtex.nodes.warp import adjust_ordinates, coordinate_systems, warp_screen_points  # noqa: E402
+from celtex.nodes.warp_equations import adjust_ordinates, coordinate_systems, warp_screen_points  # noqa: E402
 from celtex.nodes.warp_exact import marker_lengths  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 from test_ball_shot import alpha_edge  # noqa: E402

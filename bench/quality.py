@@ -49,7 +49,8 @@ from celtex.nodes.mesh import border_labels  # noqa: E402
 from celtex.nodes.silhouette import find_chains  # noqa: E402
 from celtex.nodes.surface_lift import lift_st  # noqa: E402
 from celtex.nodes.uv_render import render_uv_image  # noqa: E402
-from celtex.nodes.warp import MarkerPairSamples, pair_samples_from_polylines, warp_mesh_points  # noqa: E402
+from celtex.nodes.warp_equations import MarkerPairSamples, warp_mesh_points  # noqa: E402
+from celtex.nodes.warp_pairs import pair_samples_from_polylines  # noqa: E402
 
 SAMPLES = 256  # per marker, the warp node's default
 METHODS = ("celtex world", "celtex surface", "TPS", "Beier-Neely")

@@ -37,7 +37,8 @@ from celtex.nodes.render import TexturedMesh, render_textured  # noqa: E402
 from celtex.nodes.silhouette import find_chains  # noqa: E402
 from celtex.nodes.trace import scissors_cost, trace_stroke  # noqa: E402
 from celtex.nodes.uv_render import render_uv_image  # noqa: E402
-from celtex.nodes.warp import pair_samples, warp_mesh_points  # noqa: E402
+from celtex.nodes.warp_equations import warp_mesh_points  # noqa: E402
+from celtex.nodes.warp_pairs import pair_samples  # noqa: E402
 
 STAGES = ("uv_render", "silhouette", "fit", "ghostbust", "trace", "warp", "render", "composite")
 SAMPLES = 256  # per marker, the warp node's default

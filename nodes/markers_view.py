@@ -5,7 +5,7 @@ Pairing (paper §3 d–e) needs the model markers' names: the selectors the warp
 :func:`frame_view` gathers, for one frame, what each warp of the shot would pair — its model
 markers with their selectors, the artist's strokes, their traces and fitted drawing
 markers, the marker pairs and whether each resolves, asked of the warp's own
-:func:`~celtex.nodes.warp.frame_markers` — evaluating the stages it needs through the engine
+:func:`~celtex.nodes.warp_pairs.frame_markers` — evaluating the stages it needs through the engine
 (:func:`celtex.graph.evaluate.pull`: cached as in a render), never the warp itself, so it works
 on a shot with no pairs yet. :func:`list_text` says it in words, :func:`preview_image` draws
 it on the scan. :func:`cmd_list` and :func:`cmd_preview` are ``celtex markers list|preview``
@@ -31,7 +31,9 @@ from celtex.nodes.markers_layer import (
 )
 from celtex.nodes.node_io import open_layer_stage, shot_camera, shot_mesh
 from celtex.nodes.trace import TraceNode
-from celtex.nodes.warp import MarkerPairSamples, Marker, WarpNode, frame_markers
+from celtex.nodes.warp import WarpNode
+from celtex.nodes.warp_equations import Marker, MarkerPairSamples
+from celtex.nodes.warp_pairs import frame_markers
 
 STROKE_COLOUR = (0.45, 0.75, 1.0)
 UNSNAPPED_COLOUR = (1.0, 0.55, 0.0)

@@ -42,7 +42,8 @@ from celtex.nodes.camera import camera_from_usd
 from celtex.nodes.imageio import read_image
 from celtex.nodes.mesh import mesh_from_usd
 from celtex.nodes.markers_layer import define_pair, define_stroke, read_marker_layer, read_pairs, set_stroke_points
-from celtex.nodes.warp import MarkerPairSamples, frame_markers, warp_screen_points
+from celtex.nodes.warp_equations import MarkerPairSamples, warp_screen_points
+from celtex.nodes.warp_pairs import frame_markers
 
 BALL = load_design("ball")
 CARPET = load_design("carpet")

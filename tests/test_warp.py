@@ -10,17 +10,16 @@ from scipy.spatial.distance import cdist
 
 from celtex.nodes.camera import look_at_camera
 from celtex.nodes.surface_distance import SurfaceDistances, median_edge_length, surface_distances
-from celtex.nodes.warp import (
+from celtex.nodes.warp_equations import (
     MarkerPairSamples,
     MarkerPointSamples,
     adjust_ordinates,
-    align_pair,
     coordinate_systems,
     marker_surface_distances,
-    pair_samples_from_polylines,
     warp_mesh_points,
     warp_screen_points,
 )
+from celtex.nodes.warp_pairs import align_pair, pair_samples_from_polylines
 
 from warp_fixtures import (
     BALL_EYE,

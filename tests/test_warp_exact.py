@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 
 from celtex.graph.shot import load_shot
-from celtex.nodes.warp import (
-    MarkerPointSamples, WarpNode, marker_surface_distances, warp_mesh_points, warp_screen_points,
+from celtex.nodes.warp import WarpNode
+from celtex.nodes.warp_equations import (
+    MarkerPointSamples, marker_surface_distances, warp_mesh_points, warp_screen_points,
 )
 from celtex.nodes.warp_exact import marker_lengths, residual_field
 

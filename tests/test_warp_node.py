@@ -23,7 +23,9 @@ from celtex.nodes.fit import fit_points
 from celtex.nodes.markers_layer import MARKERS_ROOT, read_pairs, write_markers, write_periodic
 from celtex.nodes.mesh import grid_patch, uv_sphere, write_usd_mesh
 from celtex.nodes.surface_lift import lift_st
-from celtex.nodes.warp import MarkerPairSamples, WarpNode, frame_markers
+from celtex.nodes.warp import WarpNode
+from celtex.nodes.warp_equations import MarkerPairSamples
+from celtex.nodes.warp_pairs import frame_markers
 
 WIDTH, HEIGHT = 320, 240
 PLANE_W, PLANE_H = 2.0, 1.5

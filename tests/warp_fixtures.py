@@ -14,7 +14,8 @@ from typing import Callable
 import numpy as np
 
 from celtex.nodes.camera import Camera, look_at_camera
-from celtex.nodes.warp import MarkerPairSamples, pair_samples_from_polylines
+from celtex.nodes.warp_equations import MarkerPairSamples
+from celtex.nodes.warp_pairs import pair_samples_from_polylines
 
 DENSE = 2001  # points per analytic curve
 

@@ -1,0 +1,269 @@
+"""Marker pairs for the warp: a frame's pairs from the markers layer, sampled and oriented
+(paper §4.2, §5.1, §5.3, §6.3).
+
+A pair names a model marker (a detected one by its selector, or an extra marker or marker
+point drawn on the model in parameter space, §6.3) and a drawing marker. Both are sampled
+densely, resampled uniformly in their own image-space arc length (the paper's chord-length
+parameterized markers) into :class:`~celtex.nodes.warp_equations.MarkerPairSamples`, and the
+drawing marker is oriented (and for a closed pair phased) like the model marker
+(:func:`align_pair`). :func:`frame_markers` assembles every pair of a frame; the warp's
+equations are in :mod:`celtex.nodes.warp_equations`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from celtex.graph.errors import BadInput
+
+from .camera import Camera
+from .curves import MarkerCurve
+from .markers_layer import ST_PREFIX, PairSpec, read_curve_points, select_model_marker
+from .mesh import TriMesh
+from .surface_lift import lift_st
+from .warp_equations import Marker, MarkerPairSamples, MarkerPointSamples
+
+
+def _polyline(name: str, what: str, points, cols: int) -> np.ndarray:
+    """A polyline as float64 (n, cols) with at least two points, all finite, or a ValueError."""
+    points = np.asarray(points, dtype=np.float64)
+    if points.ndim != 2 or points.shape[1] != cols:
+        raise ValueError(f"marker {name!r}: the {what} polyline must have shape (n, {cols}), got {points.shape}")
+    if len(points) < 2:
+        raise ValueError(f"marker {name!r}: the {what} polyline has {len(points)} point(s); "
+                         "a marker needs at least two")
+    if not np.all(np.isfinite(points)):
+        raise ValueError(f"marker {name!r}: the {what} polyline contains NaN or infinite values")
+    return points
+
+
+def _close(xy: np.ndarray, *values: np.ndarray) -> list[np.ndarray]:
+    """A closed polyline's arrays with the closing point (a copy of the first) last, once."""
+    if len(xy) > 2 and np.array_equal(xy[0], xy[-1]):
+        xy, values = xy[:-1], [v[:-1] for v in values]
+    return [np.vstack([a, a[:1]]) for a in (xy, *values)]
+
+
+def _unwrap(st: np.ndarray, st_periodic: tuple[bool, bool]) -> np.ndarray:
+    """st made continuous along a polyline in the directions that wrap at 1."""
+    st = st.copy()
+    for axis in np.flatnonzero(st_periodic):
+        st[:, axis] = np.unwrap(st[:, axis], period=1.0)
+    return st
+
+
+def _arc_resample(xy: np.ndarray, values: Sequence[np.ndarray], samples: int, closed: bool,
+                  name: str, what: str) -> list[np.ndarray]:
+    """Resample ``values`` (arrays along the polyline ``xy``, closing point included when
+    ``closed``) at ``samples`` points uniform in ``xy``'s arc length."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    if arc[-1] <= 0.0:
+        raise ValueError(f"marker {name!r}: the {what} marker has zero length")
+    t = np.arange(samples) / samples if closed else np.linspace(0.0, 1.0, samples)
+    return [np.stack([np.interp(t * arc[-1], arc, v[:, c]) for c in range(v.shape[1])], axis=1)
+            for v in values]
+
+
+def _derivative(values: np.ndarray, closed: bool, periodic=(False, False)) -> np.ndarray:
+    """d(values)/dk by central differences (periodic in k when closed, second order at open
+    ends); differences in ``periodic`` columns are taken modulo 1 (st across a seam)."""
+    if not closed:
+        return np.gradient(values, axis=0, edge_order=2 if len(values) > 2 else 1)
+    step = np.roll(values, -1, axis=0) - np.roll(values, 1, axis=0)
+    for axis in np.flatnonzero(periodic):
+        step[:, axis] = (step[:, axis] + 0.5) % 1.0 - 0.5
+    return 0.5 * step
+
+
+def pair_samples_from_polylines(
+    name: str, model_xy, model_P, model_st, drawing_xy, *, samples: int = 256, weight: float = 1.0,
+    closed: bool = False, align: bool = True, st_periodic: tuple[bool, bool] = (False, False),
+) -> MarkerPairSamples:
+    """Uniform samples of a marker pair from dense polylines (paper §4.2, §5.3).
+
+    Each curve is parameterized by its own image-space arc length (the paper's chord-length
+    parameterized markers), so M(t) and D(t) are the points at the same fraction t of their
+    lengths. ``model_P`` (n, 3) and ``model_st`` (n, 2) ride along the model polyline
+    ``model_xy`` (n, 2) and are interpolated at the same places. Tangents are central
+    differences of the resampled points.
+
+    Parameters
+    ----------
+    name : str
+        The pair's name, for error messages.
+    model_xy, model_P, model_st : (n, 2), (n, 3), (n, 2)
+        The model marker's screen polyline and, per point, its surface point and st.
+    drawing_xy : (m, 2)
+        The drawing marker's polyline.
+    samples : int
+        S, the number of uniform samples of each curve.
+    weight : float
+        w_i of eq. (4).
+    closed : bool
+        Whether both markers are closed curves (a repeated closing point is dropped).
+    align : bool
+        Orient (and for closed curves phase) the drawing marker to the model's with
+        :func:`align_pair`.
+    st_periodic : (bool, bool)
+        Whether u, v wrap at 1 (a uv-sphere's u): st is then interpolated and differenced
+        across the seam, and returned in [0, 1).
+
+    Returns
+    -------
+    MarkerPairSamples
+    """
+    if samples < 2:
+        raise ValueError(f"marker {name!r}: samples must be at least 2, got {samples}")
+    model_xy = _polyline(name, "model", model_xy, 2)
+    model_P = _polyline(name, "model 3-D", model_P, 3)
+    model_st = _polyline(name, "model st", model_st, 2)
+    drawing_xy = _polyline(name, "drawing", drawing_xy, 2)
+    if not len(model_P) == len(model_st) == len(model_xy):
+        raise ValueError(f"marker {name!r}: model_xy, model_P and model_st must have one row per model point, "
+                         f"got {len(model_xy)}, {len(model_P)} and {len(model_st)}")
+    if closed:
+        model_xy, model_P, model_st = _close(model_xy, model_P, model_st)
+        (drawing_xy,) = _close(drawing_xy)
+    st = _unwrap(model_st, st_periodic)
+    m_xy, m_P, m_st = _arc_resample(model_xy, [model_xy, model_P, st], samples, closed, name, "model")
+    st_tangent = _derivative(m_st, closed, st_periodic)
+    m_st[:, list(np.flatnonzero(st_periodic))] %= 1.0
+    (d_xy,) = _arc_resample(drawing_xy, [drawing_xy], samples, closed, name, "drawing")
+    pair = MarkerPairSamples(
+        name=name, model_xy=m_xy, model_tangent=_derivative(m_xy, closed), model_P=m_P, model_st=m_st,
+        model_st_tangent=st_tangent, drawing_xy=d_xy, drawing_tangent=_derivative(d_xy, closed),
+        weight=weight, closed=closed,
+    )
+    return align_pair(pair) if align else pair
+
+
+def align_pair(pair: MarkerPairSamples) -> MarkerPairSamples:
+    """Orient the drawing marker like the model marker, and for closed pairs choose its phase.
+
+    Both sample sets are normalised (centroid removed, divided by their RMS radius) so that
+    only shape and placement along the curve count. An open drawing marker is reversed when
+    that lowers the summed squared distance sum_k |m_k - d_k|^2; a closed one takes, over
+    both orientations and all S cyclic shifts, the one with the lowest such sum (the shifts'
+    costs come from one FFT cross-correlation, the samples seen as complex numbers). A shift
+    by whole samples keeps t_k uniform, so the phase is resolved to 1/S.
+
+    Returns the pair with ``drawing_xy`` and ``drawing_tangent`` reordered (a reversed
+    marker's tangents are negated); the model marker is untouched.
+    """
+    def normalised(xy: np.ndarray) -> np.ndarray:
+        centred = xy - xy.mean(axis=0)
+        z = centred[:, 0] + 1j * centred[:, 1]
+        return z / np.sqrt(np.mean(np.abs(z) ** 2))
+
+    m, d = normalised(pair.model_xy), normalised(pair.drawing_xy)
+    xy, tangent = pair.drawing_xy, pair.drawing_tangent
+    candidates = [(xy, tangent), (xy[::-1], -tangent[::-1])]
+    if pair.closed:
+        # Re sum_j conj(m_j) d_(j+k): the larger, the smaller sum_j |m_j - d_(j+k)|^2
+        scores = [np.real(np.fft.ifft(np.conj(np.fft.fft(m)) * np.fft.fft(dz))) for dz in (d, d[::-1])]
+        best = int(np.argmax([s.max() for s in scores]))
+        shift = int(np.argmax(scores[best]))
+        xy, tangent = (np.roll(a, -shift, axis=0) for a in candidates[best])
+    else:
+        costs = [np.sum(np.abs(m - dz) ** 2) for dz in (d, d[::-1])]
+        xy, tangent = candidates[int(np.argmin(costs))]
+    return replace(pair, drawing_xy=np.ascontiguousarray(xy), drawing_tangent=np.ascontiguousarray(tangent))
+
+
+@dataclass(frozen=True, eq=False)
+class ModelPolyline:
+    """A model marker as a dense polyline: screen points ``xy`` (n, 2) and, under each, the
+    surface point ``P`` (n, 3) and its ``st`` (n, 2); ``closed`` for a loop."""
+
+    xy: np.ndarray
+    P: np.ndarray
+    st: np.ndarray
+    closed: bool
+
+
+def lifted_marker(name: str, st, closed: bool, mesh: TriMesh, camera: Camera, *, dense: int) -> ModelPolyline:
+    """An extra marker drawn on the model in parameter space (§6.3) as a model polyline.
+
+    The st polyline (its closing segment too when ``closed``) is resampled at ``dense``
+    points uniform in st arc length, lifted onto the undeformed mesh
+    (:func:`~celtex.nodes.surface_lift.lift_st`) and projected with the frame's camera, so it
+    enters :func:`pair_samples_from_polylines` like a detected marker. st is interpolated as
+    written: a curve crossing a periodic seam is written with u running past 1.
+    """
+    (st,) = _close(st) if closed else [st]
+    (st_dense,) = _arc_resample(st, [st], dense, closed, name, "model st")
+    P = lift_st(mesh, st_dense)
+    return ModelPolyline(camera.project(P)[0], P, st_dense, closed)
+
+
+def marker_point(spec: PairSpec, st, drawing_xy, mesh: TriMesh, camera: Camera) -> MarkerPointSamples:
+    """A §6.3 marker point: the model point at ``st`` (2,), lifted and projected, pinned to
+    the drawing point ``drawing_xy`` (2,) with one coordinate system (a translation)."""
+    P = lift_st(mesh, np.reshape(st, (1, 2)))
+    return MarkerPointSamples(spec.name, model_xy=camera.project(P)[0][0], model_P=P[0],
+                              drawing_xy=drawing_xy, weight=spec.weight)
+
+
+def pair_samples(spec: PairSpec, model: MarkerCurve | ModelPolyline, drawing: MarkerCurve, *, samples: int,
+                 periodic: tuple[bool, bool]) -> MarkerPairSamples:
+    """Sample a model marker (a detected one, or a lifted §6.3 extra marker) and its drawing
+    marker densely and build the pair (§5.3)."""
+    if model.closed != drawing.closed:
+        raise BadInput(f"marker pair {spec.name!r}: the model marker {spec.model!r} is "
+                       f"{'closed' if model.closed else 'open'}, the drawing marker {spec.drawing!r} is not")
+    dense = max(4 * samples, 512)
+    t = np.linspace(0.0, 1.0, dense, endpoint=not model.closed)
+    if isinstance(model, MarkerCurve):
+        model = ModelPolyline(model.evaluate(t), model.evaluate_P(t), model.evaluate_st(t), model.closed)
+    try:
+        return pair_samples_from_polylines(
+            spec.name, model.xy, model.P, model.st, drawing.evaluate(t),
+            samples=samples, weight=spec.weight, closed=model.closed, st_periodic=periodic)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+
+
+def frame_markers(stage, specs: Sequence[PairSpec], pairs_path: str, frame: float, *,
+                  model_markers: Sequence[MarkerCurve], drawing_markers: dict[str, MarkerCurve],
+                  mesh: TriMesh, camera: Camera, samples: int, periodic: tuple[bool, bool]) -> list[Marker]:
+    """Every pair of a frame as warp markers (§5.2, §6.3).
+
+    A pair's model side is a detected marker (:func:`select_model_marker`) or, with
+    :data:`ST_PREFIX`, a linear BasisCurves of (u, v, 0) points under the pairs scope (its
+    path absolute, or relative to the pair prim): with two or more points an extra marker
+    (:func:`lifted_marker`), paired with its drawing marker like any other; with one point a
+    marker point (:func:`marker_point`), whose drawing side is a one-point stroke under the
+    pairs scope read as drawn (not traced: the trace snaps curves, not points).
+    """
+    from pxr import Sdf
+
+    markers: list[Marker] = []
+    for spec in specs:
+        where = f"marker pair {spec.path}"
+        try:
+            if spec.model.startswith(ST_PREFIX):
+                st_path = spec.model[len(ST_PREFIX):].strip()
+                if Sdf.Path.IsValidPathString(st_path):
+                    st_path = str(Sdf.Path(st_path).MakeAbsolutePath(Sdf.Path(spec.path)))
+                st, closed = read_curve_points(stage, st_path, pairs_path, frame, f"{where}: celtex:model")
+                if len(st) == 1:
+                    xy, _ = read_curve_points(stage, spec.drawing_path, pairs_path, frame,
+                                              f"{where}: the drawing point of a marker point")
+                    if len(xy) != 1:
+                        raise BadInput(f"{where}: a marker point's drawing stroke {spec.drawing_path} must have one "
+                                       f"point, it has {len(xy)} on frame {frame:g}")
+                    markers.append(marker_point(spec, st[0], xy[0], mesh, camera))
+                    continue
+                model = lifted_marker(spec.name, st, closed, mesh, camera, dense=max(4 * samples, 512))
+            else:
+                model = select_model_marker(model_markers, spec.model, frame)
+        except (BadInput, ValueError) as exc:
+            message = str(exc)
+            raise BadInput(message if message.startswith(where) else f"{where}: {message}") from None
+        if spec.drawing not in drawing_markers:
+            raise BadInput(f"{where} names drawing stroke {spec.drawing_path}, which has no points on frame {frame:g}")
+        markers.append(pair_samples(spec, model, drawing_markers[spec.drawing], samples=samples, periodic=periodic))
+    return markers
