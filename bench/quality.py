@@ -50,7 +50,7 @@ from celtex.nodes.silhouette import find_chains  # noqa: E402
 from celtex.nodes.surface_lift import lift_st  # noqa: E402
 from celtex.nodes.uv_render import render_uv_image  # noqa: E402
 from celtex.nodes.warp_equations import MarkerPairSamples, warp_mesh_points  # noqa: E402
-from celtex.nodes.warp_pairs import pair_samples_from_polylines  # noqa: E402
+from celtex.nodes.warp_pairs import open_orientation, pair_samples_from_polylines  # noqa: E402
 
 SAMPLES = 256  # per marker, the warp node's default
 METHODS = ("celtex world", "celtex surface", "TPS", "Beier-Neely")
@@ -68,8 +68,12 @@ def marker_pairs(case: TruthCase, truth: dict) -> list[MarkerPairSamples]:
         P = lift_st(case.model, st)
         xy, _ = case.camera.project(P)
         st[:, list(np.flatnonzero(case.periodic))] %= 1.0
-        pairs.append(pair_samples_from_polylines(f"{marker.label}#{k}", xy, P, st, marker.evaluate(t),
-                                                 samples=SAMPLES, closed=marker.closed, st_periodic=case.periodic))
+        drawn = marker.evaluate(t)
+        # the model curve is the drawing marker's own st curve: paired whole, as the warp node pairs an
+        # extra marker (st:), its direction from where the drawn ends lie
+        whole = None if marker.closed else open_orientation(xy, drawn, model_range=(0.0, 1.0))
+        pairs.append(pair_samples_from_polylines(f"{marker.label}#{k}", xy, P, st, drawn, samples=SAMPLES,
+                                                 closed=marker.closed, st_periodic=case.periodic, orientation=whole))
     return pairs
 
 

@@ -72,7 +72,7 @@ def one_frame(mesh, camera, texture, plate) -> tuple[dict[str, float], dict[str,
     fit_drawing, drawing = timed(lambda: [fit_trace(c) for c in traced])
     t["fit"] = fit_model + fit_drawing
     specs = [PairSpec(f"pair{k}", m.label, f"stroke{k}", 1.0) for k, m in enumerate(markers)]
-    pairs = [pair_samples(s, m, d, samples=SAMPLES, periodic=(False, False))
+    pairs = [pair_samples(s, m, d, samples=SAMPLES, periodic=(False, False))[0]
              for s, m, d in zip(specs, markers, drawing)]
     t["warp"], warped = timed(lambda: warp_mesh_points(mesh.points, camera, pairs))
     layer = TexturedMesh(replace(mesh, points=warped), texture)

@@ -391,12 +391,20 @@ class PairSpec:
     weight: float
     path: str = ""          # the pair prim
     drawing_path: str = ""  # the stroke prim its celtex:drawing targets
+    reverse: bool | None = None  # celtex:reverse: the stroke runs against the model marker
 
 
-def define_pair(stage, path: str, *, drawing: str, model: str | None = None, weight: float = 1.0):
+#: On a pair: the stroke runs against (true) or along (false) its model marker's order, in
+#: place of the direction its ends give (open pairs) or the best fit gives (closed ones).
+REVERSE_ATTR = "celtex:reverse"
+
+
+def define_pair(stage, path: str, *, drawing: str, model: str | None = None, weight: float = 1.0,
+                reverse: bool | None = None):
     """Author a marker pair in a markers layer (the form :func:`read_pairs` reads): the model
     marker's selector (``celtex:model``; pass None to time-sample it yourself), the drawing
-    stroke (``celtex:drawing``) and the pair's weight w_i of eq. (4). Returns the prim."""
+    stroke (``celtex:drawing``) and the pair's weight w_i of eq. (4); where given, the
+    stroke's direction along the model marker (``celtex:reverse``). Returns the prim."""
     from pxr import Sdf
 
     pair = stage.DefinePrim(path)
@@ -405,13 +413,15 @@ def define_pair(stage, path: str, *, drawing: str, model: str | None = None, wei
         selector.Set(model)
     pair.CreateRelationship("celtex:drawing").SetTargets([drawing])
     pair.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(float(weight))
+    if reverse is not None:
+        pair.CreateAttribute(REVERSE_ATTR, Sdf.ValueTypeNames.Bool).Set(bool(reverse))
     return pair
 
 
 def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
     """The marker pairs at a frame: children of ``pairs_path`` with ``celtex:model`` (a model
-    marker selector), ``celtex:drawing`` (a relationship to a stroke) and ``celtex:weight``
-    (> 0, default 1). A pair whose ``celtex:active`` is false at the frame is left out; a
+    marker selector), ``celtex:drawing`` (a relationship to a stroke), ``celtex:weight``
+    (> 0, default 1) and, where authored, ``celtex:reverse`` (:data:`REVERSE_ATTR`). A pair whose ``celtex:active`` is false at the frame is left out; a
     child with neither ``celtex:model`` nor ``celtex:drawing`` is no pair (a scope holding
     the curves of §6.3's extra markers, say) and is passed over."""
     from pxr import Usd
@@ -436,8 +446,10 @@ def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
         weight = float(attr.Get(time)) if attr and attr.HasValue() else 1.0
         if not (np.isfinite(weight) and weight > 0.0):
             raise BadInput(f"marker pair {prim.GetPath()}: celtex:weight must be a positive number, got {weight:g}")
+        reverse = prim.GetAttribute(REVERSE_ATTR)
+        reverse = bool(reverse.Get(time)) if reverse and reverse.HasValue() else None
         pairs.append(PairSpec(prim.GetName(), str(model.Get(time)), targets[0].name, weight,
-                              str(prim.GetPath()), str(targets[0])))
+                              str(prim.GetPath()), str(targets[0]), reverse))
     return pairs
 
 

@@ -27,7 +27,7 @@ class WarpNode(NodeType):
     """Step (e): the depth-preserving warp of the model onto the drawing (§5, §6)."""
 
     name = "warp"
-    version = 2  # 2: exact at the markers (warp_exact) unless exact = false
+    version = 3  # 2: exact at the markers (warp_exact) unless exact = false; 3: open pairs by their strokes' ends
     doc = "Warp the model in the image plane so its markers land on the drawing markers, keeping depth (§5, §6)."
     frame_varying = False
     inputs = (
@@ -37,7 +37,8 @@ class WarpNode(NodeType):
     params = (
         Param("model", "prim", None, "the UsdGeom.Mesh to warp"),
         Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
-        Param("pairs", "prim", None, "scope of the marker pairs (celtex:model selector, celtex:drawing, celtex:weight)"),
+        Param("pairs", "prim", None, "scope of the marker pairs (celtex:model selector, celtex:drawing, celtex:weight, "
+              "celtex:reverse)"),
         Param("epsilon", "float", 1e-4, "ε of eq. (3): larger is smoother, smaller more precise (§6.1)", range=(1e-12, None)),
         Param("f", "float", 2.5, "exponent of eq. (3): how fast a marker's contribution falls off with distance", range=(0.0, 16.0)),
         Param("distance", "token", "world", "d(t): world-space distance on the reference mesh, or along its surface",
@@ -68,7 +69,7 @@ class WarpNode(NodeType):
         drawing_markers = {m.label: m for m in read_marker_layer(ctx.inputs["drawing_markers"][0])[0]}
         pairs = frame_markers(ctx.stage(), read_pairs(ctx.stage(), p["pairs"], ctx.frame), p["pairs"], ctx.frame,
                               model_markers=model_markers, drawing_markers=drawing_markers, mesh=mesh, camera=camera,
-                              samples=p["samples"], periodic=periodic)
+                              samples=p["samples"], periodic=periodic, report=ctx)
         if not pairs:
             raise BadInput(f"no marker pairs under {p['pairs']}")
         if p["exact"]:

@@ -13,7 +13,7 @@ equations are in :mod:`celtex.nodes.warp_equations`.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Protocol, Sequence
 
 import numpy as np
 
@@ -81,6 +81,7 @@ def _derivative(values: np.ndarray, closed: bool, periodic=(False, False)) -> np
 def pair_samples_from_polylines(
     name: str, model_xy, model_P, model_st, drawing_xy, *, samples: int = 256, weight: float = 1.0,
     closed: bool = False, align: bool = True, st_periodic: tuple[bool, bool] = (False, False),
+    orientation: Orientation | None = None,
 ) -> MarkerPairSamples:
     """Uniform samples of a marker pair from dense polylines (paper §4.2, §5.3).
 
@@ -105,11 +106,14 @@ def pair_samples_from_polylines(
     closed : bool
         Whether both markers are closed curves (a repeated closing point is dropped).
     align : bool
-        Orient (and for closed curves phase) the drawing marker to the model's with
-        :func:`align_pair`.
+        Orient the drawing marker to the model's: an open pair by where the stroke's ends lie
+        along the model marker, over the stretch they cover (:func:`open_orientation`), a
+        closed one in direction and phase by :func:`align_pair`.
     st_periodic : (bool, bool)
         Whether u, v wrap at 1 (a uv-sphere's u): st is then interpolated and differenced
         across the seam, and returned in [0, 1).
+    orientation : Orientation, optional
+        An open pair's orientation, if already found (``align`` then uses it).
 
     Returns
     -------
@@ -128,6 +132,13 @@ def pair_samples_from_polylines(
         model_xy, model_P, model_st = _close(model_xy, model_P, model_st)
         (drawing_xy,) = _close(drawing_xy)
     st = _unwrap(model_st, st_periodic)
+    if align and not closed:
+        for what, xy in (("model", model_xy), ("drawing", drawing_xy)):
+            if _arc_length(xy)[-1] <= 0.0:
+                raise ValueError(f"marker {name!r}: the {what} marker has zero length")
+        orientation = orientation or open_orientation(model_xy, drawing_xy)
+        model_xy, model_P, st = _arc_stretch(model_xy, [model_xy, model_P, st], *orientation.model_range)
+        drawing_xy = drawing_xy[::-1] if orientation.reverse else drawing_xy
     m_xy, m_P, m_st = _arc_resample(model_xy, [model_xy, model_P, st], samples, closed, name, "model")
     st_tangent = _derivative(m_st, closed, st_periodic)
     m_st[:, list(np.flatnonzero(st_periodic))] %= 1.0
@@ -137,22 +148,27 @@ def pair_samples_from_polylines(
         model_st_tangent=st_tangent, drawing_xy=d_xy, drawing_tangent=_derivative(d_xy, closed),
         weight=weight, closed=closed,
     )
-    return align_pair(pair) if align else pair
+    return align_pair(pair) if align and closed else pair
 
 
-def align_pair(pair: MarkerPairSamples) -> MarkerPairSamples:
-    """Orient the drawing marker like the model marker, and for closed pairs choose its phase.
+def align_pair(pair: MarkerPairSamples, *, reverse: bool | None = None) -> MarkerPairSamples:
+    """Orient a closed pair's drawing marker like its model marker and choose its phase.
 
     Both sample sets are normalised (centroid removed, divided by their RMS radius) so that
-    only shape and placement along the curve count. An open drawing marker is reversed when
-    that lowers the summed squared distance sum_k |m_k - d_k|^2; a closed one takes, over
-    both orientations and all S cyclic shifts, the one with the lowest such sum (the shifts'
-    costs come from one FFT cross-correlation, the samples seen as complex numbers). A shift
-    by whole samples keeps t_k uniform, so the phase is resolved to 1/S.
+    only shape and placement along the curve count. The drawing marker takes, over both
+    orientations (or the one ``reverse`` names) and all S cyclic shifts, the one with the
+    lowest summed squared distance sum_k |m_k - d_k|^2 (the shifts' costs come from one FFT
+    cross-correlation, the samples seen as complex numbers). A shift by whole samples keeps
+    t_k uniform, so the phase is resolved to 1/S. (An open pair is oriented before it is
+    sampled, from where its stroke's ends lie: :func:`open_orientation`.)
 
     Returns the pair with ``drawing_xy`` and ``drawing_tangent`` reordered (a reversed
     marker's tangents are negated); the model marker is untouched.
     """
+    if not pair.closed:
+        raise ValueError(f"marker {pair.name!r}: align_pair phases closed pairs; an open pair is oriented by "
+                         "open_orientation before it is sampled")
+
     def normalised(xy: np.ndarray) -> np.ndarray:
         centred = xy - xy.mean(axis=0)
         z = centred[:, 0] + 1j * centred[:, 1]
@@ -161,16 +177,129 @@ def align_pair(pair: MarkerPairSamples) -> MarkerPairSamples:
     m, d = normalised(pair.model_xy), normalised(pair.drawing_xy)
     xy, tangent = pair.drawing_xy, pair.drawing_tangent
     candidates = [(xy, tangent), (xy[::-1], -tangent[::-1])]
-    if pair.closed:
-        # Re sum_j conj(m_j) d_(j+k): the larger, the smaller sum_j |m_j - d_(j+k)|^2
-        scores = [np.real(np.fft.ifft(np.conj(np.fft.fft(m)) * np.fft.fft(dz))) for dz in (d, d[::-1])]
-        best = int(np.argmax([s.max() for s in scores]))
-        shift = int(np.argmax(scores[best]))
-        xy, tangent = (np.roll(a, -shift, axis=0) for a in candidates[best])
-    else:
-        costs = [np.sum(np.abs(m - dz) ** 2) for dz in (d, d[::-1])]
-        xy, tangent = candidates[int(np.argmin(costs))]
+    # Re sum_j conj(m_j) d_(j+k): the larger, the smaller sum_j |m_j - d_(j+k)|^2
+    scores = [np.real(np.fft.ifft(np.conj(np.fft.fft(m)) * np.fft.fft(dz))) for dz in (d, d[::-1])]
+    if reverse is not None:
+        scores[int(not reverse)] = np.full(len(m), -np.inf)
+    best = int(np.argmax([s.max() for s in scores]))
+    shift = int(np.argmax(scores[best]))
+    xy, tangent = (np.roll(a, -shift, axis=0) for a in candidates[best])
     return replace(pair, drawing_xy=np.ascontiguousarray(xy), drawing_tangent=np.ascontiguousarray(tangent))
+
+
+#: A near tie: the ends of a stroke lie closer together along its model marker than this
+#: share of the stroke's own length, so which way the stroke runs is in doubt.
+NEAR_TIE = 0.25
+#: An end of a stroke that stops short of its model marker's end by less than this share of
+#: the stroke's length is taken to reach it: a roughly posed model's markers end that far from
+#: the drawing's (on the carpet shot, up to 0.42: a crouch squashes a border the model shows
+#: whole), while a stroke over a third of a marker stops short by twice its length.
+REACH = 0.5
+
+
+@dataclass(frozen=True)
+class Orientation:
+    """How an open pair's drawing marker lies along its model marker, so that M(t) and D(t)
+    of §5.1 run the same way over the same stretch.
+
+    Attributes
+    ----------
+    reverse : bool
+        The stroke runs against the model marker's order (its points are taken backwards).
+    model_range : (float, float)
+        The stretch of the model marker the pair covers, as arclength fractions lo < hi.
+    ends : (float, float)
+        Where the stroke's first and last points lie along the model marker: the arclength
+        fractions of their closest points in the image.
+    margin : float
+        How far apart those are along the model marker, as a share of the stroke's length:
+        about 1 when the stroke runs along the model marker, 0 a tie.
+    by : str
+        What set the direction: ``"ends"``, ``"nearer ends"`` (a near tie: the stroke's ends
+        matched to the nearer ends of the stretch) or ``"celtex:reverse"``.
+    """
+
+    reverse: bool
+    model_range: tuple[float, float]
+    ends: tuple[float, float]
+    margin: float
+    by: str
+
+    @property
+    def near_tie(self) -> bool:
+        return self.margin < NEAR_TIE
+
+
+def _arc_length(xy: np.ndarray) -> np.ndarray:
+    """Cumulative image-space arc length along a polyline (n,), from 0."""
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+
+
+def closest_fractions(xy: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each of ``points`` (m, 2), the arclength fraction along the polyline ``xy`` (n, 2)
+    of its closest point in the image, and its distance to it (both (m,))."""
+    a, ab = xy[:-1], np.diff(xy, axis=0)
+    seg = np.einsum("nc,nc->n", ab, ab)
+    rel = points[:, None, :] - a[None]                                      # (m, n - 1, 2)
+    t = np.clip(np.einsum("mnc,nc->mn", rel, ab) / np.where(seg > 0, seg, 1.0), 0.0, 1.0)
+    gap = np.linalg.norm(rel - t[..., None] * ab, axis=2)
+    k = np.argmin(gap, axis=1)
+    rows = np.arange(len(points))
+    arc = _arc_length(xy)
+    return (arc[k] + t[rows, k] * np.sqrt(seg[k])) / arc[-1], gap[rows, k]
+
+
+def open_orientation(model_xy: np.ndarray, drawing_xy: np.ndarray, *, reverse: bool | None = None,
+                     model_range: tuple[float, float] | None = None) -> Orientation:
+    """Which way an open stroke runs along its model marker, and over what stretch (§5.1).
+
+    The stroke's first and last points are put on the model marker at their closest points
+    in the image, at arclength fractions f0 and f1. The stroke runs along the model marker
+    when f0 < f1 and against it when f0 > f1, and it covers the stretch between them, so a
+    stroke over part of a model marker (a border partly hidden in the drawing) is paired with
+    that part only; an end that stops short of the model marker's end by less than
+    :data:`REACH` of the stroke's length is taken to reach it. Unlike a best fit of the two
+    shapes, this cannot turn a short stroke round: only where its ends lie counts.
+
+    When f0 and f1 lie closer together than :data:`NEAR_TIE` of the stroke's length (a
+    stroke across the marker, or far from it), they say little: the stroke is then paired
+    with the whole model marker, its ends matched to the nearer ends of the marker.
+    ``model_range`` (lo < hi, arclength fractions) gives the stretch instead (a §6.3 extra
+    marker's is its whole st curve), and ``reverse`` the direction (the pair's
+    ``celtex:reverse``).
+    """
+    model_xy, drawing_xy = np.asarray(model_xy, np.float64), np.asarray(drawing_xy, np.float64)
+    (f0, f1), _ = closest_fractions(model_xy, drawing_xy[[0, -1]])
+    model_length, stroke_length = _arc_length(model_xy)[-1], _arc_length(drawing_xy)[-1]
+    margin = abs(f1 - f0) * model_length / stroke_length
+    near_tie = margin < NEAR_TIE
+    if model_range is not None:
+        lo, hi = model_range
+    elif near_tie:
+        lo, hi = 0.0, 1.0
+    else:
+        reach = REACH * stroke_length / model_length
+        lo, hi = min(f0, f1), max(f0, f1)
+        lo, hi = (0.0 if lo < reach else lo), (1.0 if 1.0 - hi < reach else hi)
+    if reverse is not None:
+        by = "celtex:reverse"
+    elif not near_tie:
+        reverse, by = bool(f0 > f1), "ends"
+    else:
+        arc = _arc_length(model_xy)
+        ends = np.stack([np.interp(np.array([lo, hi]) * arc[-1], arc, model_xy[:, c]) for c in range(2)], axis=1)
+        gaps = np.linalg.norm(drawing_xy[[0, -1], None] - ends[None], axis=2)   # (stroke end, model end)
+        reverse, by = bool(gaps[0, 1] + gaps[1, 0] < gaps[0, 0] + gaps[1, 1]), "nearer ends"
+    return Orientation(bool(reverse), (float(lo), float(hi)), (float(f0), float(f1)), float(margin), by)
+
+
+def _arc_stretch(xy: np.ndarray, values: Sequence[np.ndarray], lo: float, hi: float) -> list[np.ndarray]:
+    """``values`` (arrays along the polyline ``xy``) over its stretch between arclength
+    fractions ``lo`` < ``hi``, the two ends interpolated."""
+    arc = _arc_length(xy)
+    a, b = lo * arc[-1], hi * arc[-1]
+    at = np.concatenate([[a], arc[(arc > a) & (arc < b)], [b]])
+    return [np.stack([np.interp(at, arc, v[:, c]) for c in range(v.shape[1])], axis=1) for v in values]
 
 
 @dataclass(frozen=True, eq=False)
@@ -207,10 +336,34 @@ def marker_point(spec: PairSpec, st, drawing_xy, mesh: TriMesh, camera: Camera) 
                               drawing_xy=drawing_xy, weight=spec.weight)
 
 
+class Reporter(Protocol):
+    """Where pairing reports what it chose: a node's context (``ctx.note``, ``ctx.warn``)."""
+
+    def note(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None: ...
+
+    def warn(self, text: str, where: tuple[float, float] | None = None, subject: str | None = None) -> None: ...
+
+
+def _describe(spec: PairSpec, o: Orientation) -> str:
+    """One pair's orientation in a user's words, for the node's messages."""
+    lo, hi = o.model_range
+    how = "against" if o.reverse else "along"
+    stretch = "all" if (lo, hi) == (0.0, 1.0) else f"{lo:.2f}-{hi:.2f}"
+    source = {"ends": f"ends at {o.ends[0]:.2f}, {o.ends[1]:.2f}, margin {o.margin:.2f}",
+              "celtex:reverse": "celtex:reverse"}.get(o.by, o.by)
+    return f"{spec.name} {how} {spec.model} ({stretch}; {source})"
+
+
 def pair_samples(spec: PairSpec, model: MarkerCurve | ModelPolyline, drawing: MarkerCurve, *, samples: int,
-                 periodic: tuple[bool, bool]) -> MarkerPairSamples:
+                 periodic: tuple[bool, bool], frame: float = 0.0,
+                 report: Reporter | None = None) -> tuple[MarkerPairSamples, Orientation | None]:
     """Sample a model marker (a detected one, or a lifted §6.3 extra marker) and its drawing
-    marker densely and build the pair (§5.3)."""
+    marker densely and build the pair (§5.3), with the open pair's orientation.
+
+    An open pair is oriented by :func:`open_orientation` from the pair's ``reverse`` where
+    authored, over the whole marker for a §6.3 extra marker (drawn in st for this stroke); a near tie is a warning to ``report`` naming the pair and frame. A
+    closed pair is phased by :func:`align_pair` (in the direction ``reverse`` names, if any).
+    """
     if model.closed != drawing.closed:
         raise BadInput(f"marker pair {spec.name!r}: the model marker {spec.model!r} is "
                        f"{'closed' if model.closed else 'open'}, the drawing marker {spec.drawing!r} is not")
@@ -218,17 +371,34 @@ def pair_samples(spec: PairSpec, model: MarkerCurve | ModelPolyline, drawing: Ma
     t = np.linspace(0.0, 1.0, dense, endpoint=not model.closed)
     if isinstance(model, MarkerCurve):
         model = ModelPolyline(model.evaluate(t), model.evaluate_P(t), model.evaluate_st(t), model.closed)
+    drawing_xy = drawing.evaluate(t)
+    orientation = None
     try:
-        return pair_samples_from_polylines(
-            spec.name, model.xy, model.P, model.st, drawing.evaluate(t),
-            samples=samples, weight=spec.weight, closed=model.closed, st_periodic=periodic)
+        if not model.closed:
+            extra = spec.model.startswith(ST_PREFIX)
+            orientation = open_orientation(model.xy, drawing_xy, reverse=spec.reverse,
+                                           model_range=(0.0, 1.0) if extra else None)
+            if orientation.near_tie and spec.reverse is None and report is not None:
+                gap = abs(orientation.ends[1] - orientation.ends[0]) * _arc_length(model.xy)[-1]
+                report.warn(f"marker pair {spec.name!r} on frame {frame:g}: the ends of stroke {spec.drawing!r} lie "
+                            f"{gap:.1f} px apart along the model marker {spec.model!r} ({orientation.margin:.2f} of "
+                            "the stroke's length), so which way it runs is a near tie: paired "
+                            "with the whole marker, end to nearer end; set celtex:reverse on the pair to say",
+                            where=tuple(drawing_xy[0]), subject=spec.name)
+        pair = pair_samples_from_polylines(
+            spec.name, model.xy, model.P, model.st, drawing_xy, samples=samples, weight=spec.weight,
+            closed=model.closed, st_periodic=periodic, align=not model.closed, orientation=orientation)
+        if model.closed:
+            pair = align_pair(pair, reverse=spec.reverse)
     except ValueError as exc:
         raise BadInput(str(exc)) from None
+    return pair, orientation
 
 
 def frame_markers(stage, specs: Sequence[PairSpec], pairs_path: str, frame: float, *,
                   model_markers: Sequence[MarkerCurve], drawing_markers: dict[str, MarkerCurve],
-                  mesh: TriMesh, camera: Camera, samples: int, periodic: tuple[bool, bool]) -> list[Marker]:
+                  mesh: TriMesh, camera: Camera, samples: int, periodic: tuple[bool, bool],
+                  report: Reporter | None = None) -> list[Marker]:
     """Every pair of a frame as warp markers (§5.2, §6.3).
 
     A pair's model side is a detected marker (:func:`select_model_marker`) or, with
@@ -237,10 +407,14 @@ def frame_markers(stage, specs: Sequence[PairSpec], pairs_path: str, frame: floa
     (:func:`lifted_marker`), paired with its drawing marker like any other; with one point a
     marker point (:func:`marker_point`), whose drawing side is a one-point stroke under the
     pairs scope read as drawn (not traced: the trace snaps curves, not points).
+
+    How each open pair was oriented (:func:`pair_samples`) goes to ``report`` as one note for
+    the frame, near ties as warnings.
     """
     from pxr import Sdf
 
     markers: list[Marker] = []
+    oriented: list[str] = []
     for spec in specs:
         where = f"marker pair {spec.path}"
         try:
@@ -265,5 +439,12 @@ def frame_markers(stage, specs: Sequence[PairSpec], pairs_path: str, frame: floa
             raise BadInput(message if message.startswith(where) else f"{where}: {message}") from None
         if spec.drawing not in drawing_markers:
             raise BadInput(f"{where} names drawing stroke {spec.drawing_path}, which has no points on frame {frame:g}")
-        markers.append(pair_samples(spec, model, drawing_markers[spec.drawing], samples=samples, periodic=periodic))
+        pair, orientation = pair_samples(spec, model, drawing_markers[spec.drawing], samples=samples,
+                                         periodic=periodic, frame=frame, report=report)
+        markers.append(pair)
+        if orientation is not None:
+            oriented.append(_describe(spec, orientation))
+    if oriented and report is not None:
+        report.note("open pairs run along or against their model markers, over the stretch their strokes' ends "
+                    "cover: " + "; ".join(oriented))
     return markers

@@ -5,8 +5,8 @@ standard graph frozen at that release's node type versions, a warp parameter set
 It is never edited: every later celtex must load it, upgrading what changed (composite v2
 split its preview into a node of its own, contact_row v3 left the contact sheet to a
 contact_sheet node; nodes/upgrades.py). A simulated
-version bump (warp v3 renames its parameter ``f`` to ``falloff``, with an upgrade function
-registered for v1) shows the upgrade applied in memory with a note, and ``celtex upgrade``
+version bump (warp v4 renames its parameter ``f`` to ``falloff``, with an upgrade function
+registered for v3) shows the upgrade applied in memory with a note, and ``celtex upgrade``
 writing it into the layers that hold the opinions, never the artist's markers layer.
 """
 
@@ -42,7 +42,7 @@ NOTES = [_note("Scan", "scan", "v1 -> v2", "shot.usda, graph.usda"),  # flat-fie
          _note("FitModel", "fit", "v1 -> v2", "graph.usda"),  # a local kink relaxed, not fatal
          _note("Trace", "trace", "v2 -> v3", "graph.usda"),  # doubled lines, spikes, clipping
          _note("FitDrawing", "fit", "v1 -> v2", "graph.usda"),
-         _note("Warp", "warp", "v1 -> v2", "shot.usda, graph.usda"),  # exact at the markers, off for old shots
+         _note("Warp", "warp", "v1 -> v3", "shot.usda, graph.usda"),  # exact at the markers, off for old shots
          _note("Render", "render", "v1 -> v2", "shot.usda, graph.usda"),  # colour space and wrap from the file
          _note("Composite", "composite", "v1 -> v2", "shot.usda, graph.usda"),  # the preview node split off
          _note("ContactRow", "contact_row", "v2 -> v4", "shot.usda, graph.usda")]  # the contact_sheet node
@@ -64,18 +64,18 @@ def test_a_shot_written_by_celtex_0_1_loads_with_this_celtex():
     assert shot.output_path(shot.outputs[0], 3) == FIXTURE / "render" / "frame.0003.exr"
 
 
-class WarpV3(WarpNode):
-    """The warp as a later celtex might have it: v3, its ``f`` called ``falloff``."""
+class WarpV4(WarpNode):
+    """The warp as a later celtex might have it: v4, its ``f`` called ``falloff``."""
 
-    version = 3
+    version = 4
     params = tuple(replace(p, name="falloff") if p.name == "f" else p for p in WarpNode.params)
 
 
 @pytest.fixture
-def warp_v3(monkeypatch):
+def warp_v4(monkeypatch):
     reg = registry()
-    monkeypatch.setitem(reg._types, "warp", WarpV3)
-    monkeypatch.setitem(reg._upgrades, ("warp", 2), lambda spec: rename_input(spec, "f", "falloff"))
+    monkeypatch.setitem(reg._types, "warp", WarpV4)
+    monkeypatch.setitem(reg._upgrades, ("warp", 3), lambda spec: rename_input(spec, "f", "falloff"))
     return reg
 
 
@@ -83,7 +83,7 @@ def _layers(folder: Path) -> dict[str, bytes]:
     return {p.name: p.read_bytes() for p in folder.iterdir()}
 
 
-def test_a_version_bump_upgrades_in_memory_and_celtex_upgrade_writes_it(tmp_path, warp_v3, capsys):
+def test_a_version_bump_upgrades_in_memory_and_celtex_upgrade_writes_it(tmp_path, warp_v4, capsys):
     from pxr import Sdf
 
     folder = tmp_path / "shot"
@@ -92,17 +92,17 @@ def test_a_version_bump_upgrades_in_memory_and_celtex_upgrade_writes_it(tmp_path
     before = _layers(folder)
     shot = load_shot(shot_layer)
     warp = shot.nodes["/Graph/Warp"]
-    assert warp.type is WarpV3
-    assert shot.param_value(warp, WarpV3.param("falloff"), 1) == 3.0  # the shot's own value, under v3's name
+    assert warp.type is WarpV4
+    assert shot.param_value(warp, WarpV4.param("falloff"), 1) == 3.0  # the shot's own value, under v4's name
     # in graph order, the warp through both steps: v2's exact = false, then the rename
-    assert [str(n) for n in shot.upgrades] == [*NOTES[:5], _note("Warp", "warp", "v1 -> v3", "shot.usda, graph.usda"),
+    assert [str(n) for n in shot.upgrades] == [*NOTES[:5], _note("Warp", "warp", "v1 -> v4", "shot.usda, graph.usda"),
                                                *NOTES[6:]]
     del shot, warp
     assert _layers(folder) == before  # loading writes nothing
 
     capsys.readouterr()
     assert main(["graph", str(shot_layer)]) == 0
-    assert "note: /Graph/Warp (warp) v1 -> v3 upgraded in memory" in capsys.readouterr().out
+    assert "note: /Graph/Warp (warp) v1 -> v4 upgraded in memory" in capsys.readouterr().out
     assert main(["upgrade", str(shot_layer)]) == 0
     out = capsys.readouterr().out
     assert f"wrote {shot_layer} (the layer as it was: {shot_layer}.bak)" in out
@@ -114,12 +114,12 @@ def test_a_version_bump_upgrades_in_memory_and_celtex_upgrade_writes_it(tmp_path
     for name, props in (("shot.usda", {"inputs:falloff", "inputs:model"}), ("graph.usda", {"inputs:pairs"})):
         layer = Sdf.Layer.OpenAsAnonymous(str(folder / name))  # as written on disk
         spec = layer.GetPrimAtPath("/Graph/Warp")
-        assert spec.properties["node:typeVersion"].default == 3, name
+        assert spec.properties["node:typeVersion"].default == 4, name
         assert props <= set(spec.properties.keys()) and "inputs:f" not in spec.properties, name
 
     reloaded = load_shot(shot_layer)
     assert reloaded.upgrades == []
-    assert reloaded.param_value(reloaded.nodes["/Graph/Warp"], WarpV3.param("falloff"), 1) == 3.0
+    assert reloaded.param_value(reloaded.nodes["/Graph/Warp"], WarpV4.param("falloff"), 1) == 3.0
     del reloaded
     assert main(["upgrade", str(shot_layer)]) == 0
     assert "is up to date" in capsys.readouterr().out

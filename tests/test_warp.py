@@ -19,7 +19,7 @@ from celtex.nodes.warp_equations import (
     warp_mesh_points,
     warp_screen_points,
 )
-from celtex.nodes.warp_pairs import align_pair, pair_samples_from_polylines
+from celtex.nodes.warp_pairs import open_orientation, pair_samples_from_polylines
 
 from warp_fixtures import (
     BALL_EYE,
@@ -566,10 +566,102 @@ def test_align_pair_recovers_orientation_and_phase(ball):
     camera = carpet_camera()
     xy, _ = camera.project(curve.P)
     forward = pair_samples_from_polylines("edge", xy, curve.P, curve.st, bend(xy, camera), align=False)
-    backward = align_pair(pair_samples_from_polylines("edge", xy, curve.P, curve.st, bend(xy, camera)[::-1],
-                                                      align=False))
+    backward = pair_samples_from_polylines("edge", xy, curve.P, curve.st, bend(xy, camera)[::-1])
+    np.testing.assert_allclose(backward.model_xy, forward.model_xy, atol=1e-9)  # the whole marker: the ends reach
     np.testing.assert_allclose(backward.drawing_xy, forward.drawing_xy, atol=1e-9)
     np.testing.assert_allclose(backward.drawing_tangent, forward.drawing_tangent, atol=1e-9)
+
+
+def _curl(t):
+    """A border curling 300° round a circle of radius 150 px (t its arclength fraction)."""
+    angle = np.radians(300.0) * np.asarray(t)
+    return np.column_stack([300 + 150 * np.cos(angle), 300 + 150 * np.sin(angle)])
+
+
+def _curl_marker(n: int = 600):
+    t = np.linspace(0.0, 1.0, n)
+    xy = _curl(t)
+    return xy, np.column_stack([xy / 100.0, np.zeros(n)]), np.column_stack([t, np.zeros(n)])
+
+
+def test_a_short_stroke_over_part_of_a_curled_border_is_not_turned_round():
+    """A border curling 300° (partly hidden in the drawing) and a stroke 3 px outside its first
+    30 %: a best fit of the normalised shapes (celtex's orientation before warp v3) reverses the
+    stroke and stretches the whole marker onto it. The stroke's ends put it along the marker,
+    over 0-0.3, and the exact warp then lands the model's point at 15 % on the stroke's middle."""
+    xy, P, st = _curl_marker()
+    stroke = 300 + (_curl(np.linspace(0.0, 0.3, 200)) - 300) * (153.0 / 150.0)
+    pair = pair_samples_from_polylines("side", xy, P, st, stroke, samples=64)
+    assert np.linalg.norm(pair.drawing_xy[0] - stroke[0]) < 1e-9            # run along, not turned round
+    assert np.linalg.norm(pair.model_xy[-1] - _curl([0.3])[0]) < 0.5         # measured 0.005 px: the stretch it covers
+    assert np.linalg.norm(pair.drawing_xy - pair.model_xy, axis=1).max() < 3.1  # measured 3.0 px: the stroke's offset
+    middle = _curl([0.15])
+    q = warp_screen_points(middle, np.column_stack([middle / 100.0, [0.0]]), [pair],
+                           reference_length=float(np.linalg.norm(np.ptp(P, axis=0))), exact=True)
+    assert np.linalg.norm(q[0] - (300 + (middle[0] - 300) * (153.0 / 150.0))) < 0.5  # measured 0.003 px
+
+
+def test_an_open_pair_s_orientation_its_override_and_a_near_tie():
+    xy, P, st = _curl_marker()
+    stroke = _curl(np.linspace(0.6, 0.3, 100)) + 2.0                         # drawn the other way, over 0.3-0.6
+    found = open_orientation(xy, stroke)
+    assert found.reverse and found.by == "ends" and found.model_range == pytest.approx((0.3, 0.6), abs=0.01)
+    assert found.margin == pytest.approx(1.0, abs=0.05)                      # measured 1.00
+    assert open_orientation(xy, stroke, reverse=False).reverse is False      # celtex:reverse overrides
+    assert open_orientation(xy, stroke, model_range=(0.1, 0.7)).model_range == (0.1, 0.7)
+    reached = open_orientation(xy, _curl(np.linspace(0.05, 0.9, 100)))       # ends a little short: the whole
+    assert reached.model_range == (0.0, 1.0) and not reached.reverse
+    centre = _curl([0.5])[0]
+    normal = (centre - 300) / 150.0
+    across = centre + np.linspace(-20, 20, 50)[:, None] * normal             # a stroke across the marker
+    tie = open_orientation(xy, across)
+    assert tie.near_tie and tie.model_range == (0.0, 1.0) and tie.by == "nearer ends"
+
+
+class _Messages:
+    def __init__(self):
+        self.notes, self.warnings = [], []
+
+    def note(self, text, where=None, subject=None):
+        self.notes.append(text)
+
+    def warn(self, text, where=None, subject=None):
+        self.warnings.append((text, where, subject))
+
+
+def test_pairing_reports_each_open_pair_s_choice_and_warns_of_a_near_tie():
+    from celtex.nodes.markers_layer import PairSpec
+    from celtex.nodes.warp_pairs import ModelPolyline, pair_samples
+
+    xy, P, st = _curl_marker()
+    model = ModelPolyline(xy, P, st, closed=False)
+
+    class Stroke:  # a drawing marker: evaluate(t) on its polyline
+        closed = False
+
+        def __init__(self, points):
+            self.points = points
+
+        def evaluate(self, t):
+            arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(self.points, axis=0), axis=1))])
+            return np.column_stack([np.interp(np.asarray(t) * arc[-1], arc, self.points[:, c]) for c in range(2)])
+
+    messages = _Messages()
+    spec = PairSpec("side", "border:u0", "side", 1.0)
+    pair, found = pair_samples(spec, model, Stroke(_curl(np.linspace(0.3, 0.0, 50))), samples=64,
+                               periodic=(False, False), frame=4, report=messages)
+    assert found.reverse and found.model_range[0] == 0.0 and not messages.warnings
+    assert np.linalg.norm(pair.drawing_xy[0] - xy[0]) < 1e-6                 # the stroke taken backwards
+    centre = _curl([0.5])[0]
+    across = Stroke(centre + np.linspace(-20, 20, 50)[:, None] * (centre - 300) / 150.0)
+    pair_samples(spec, model, across, samples=64, periodic=(False, False), frame=4, report=messages)
+    ((text, where, subject),) = messages.warnings
+    assert text.startswith("marker pair 'side' on frame 4: the ends of stroke 'side' lie") and "near tie" in text
+    assert subject == "side" and where == pytest.approx(tuple(across.points[0]))
+    messages.warnings.clear()
+    pair_samples(replace(spec, reverse=True), model, across, samples=64, periodic=(False, False), frame=4,
+                 report=messages)
+    assert not messages.warnings                                             # the user has said which way
 
 
 def test_st_is_sampled_across_the_u_seam():

@@ -210,13 +210,13 @@ def test_marker_lengths_are_the_model_marker_each_sample_stands_for():
 # --- the node ---------------------------------------------------------------------------------
 
 def test_the_node_is_exact_by_default_and_a_shot_written_for_warp_v1_keeps_the_paper_s_form(tmp_path):
-    assert WarpNode.version == 2 and WarpNode.param("exact").default is True
+    assert WarpNode.version == 3 and WarpNode.param("exact").default is True
     old = tmp_path / "old"
     shutil.copytree(DATA / "shot_celtex_0_1", old)  # written by celtex 0.1: warp v1
     shot = load_shot(old / "shot.usda")
     warp = shot.nodes["/Graph/Warp"]
     assert shot.param_value(warp, WarpNode.param("exact"), 1) is False
-    assert any("/Graph/Warp (warp) v1 -> v2" in str(n) for n in shot.upgrades)
+    assert any("/Graph/Warp (warp) v1 -> v3" in str(n) for n in shot.upgrades)
     from sample_shots import copy_sample_shot
 
     ball = load_shot(copy_sample_shot("ball", tmp_path))

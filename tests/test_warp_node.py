@@ -53,6 +53,7 @@ class Context:
     def __init__(self, stage, inputs: dict[str, list[Path]], out: Path, frame: float = 1.0, **params):
         self._stage, self.inputs, self._out, self.frame = stage, inputs, out, frame
         self.resolution = (WIDTH, HEIGHT)
+        self.messages: list[tuple[str, str]] = []
         self.params = {p.name: p.default for p in WarpNode.params}
         self.params.update(model="/Model/Mesh", camera="/Camera", pairs="/Markers/Pairs", **params)
 
@@ -63,7 +64,13 @@ class Context:
         return self._out / f"{name}.usda"
 
     def log(self, message: str) -> None:
-        pass
+        self.note(message)
+
+    def note(self, text: str, where=None, subject=None) -> None:
+        self.messages.append(("note", text))
+
+    def warn(self, text: str, where=None, subject=None) -> None:
+        self.messages.append(("warning", text))
 
 
 def _curve(stage, path: str, points, closed: bool = False) -> None:
