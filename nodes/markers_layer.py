@@ -44,7 +44,7 @@ import numpy as np
 
 from celtex.graph.errors import BadInput
 from celtex.nodes import bspline
-from celtex.nodes.curves import MODEL_LABELS, Chain, MarkerCurve
+from celtex.nodes.curves import BORDER_LABELS, MODEL_LABELS, SILHOUETTE, Chain, MarkerCurve
 from celtex.nodes.node_io import PERIODIC_U, PERIODIC_V, new_layer_stage, open_layer_stage, save_layer
 
 LABEL_ATTR = "celtex:label"
@@ -391,21 +391,35 @@ class PairSpec:
     weight: float
     path: str = ""          # the pair prim
     drawing_path: str = ""  # the stroke prim its celtex:drawing targets
-    reverse: bool | None = None  # celtex:reverse: the stroke runs against the model marker
+    reverse: bool | None = None                     # celtex:reverse: the stroke runs against the model marker
+    model_range: tuple[float, float] | None = None  # celtex:modelRange: the stretch of the model marker covered
 
 
 #: On a pair: the stroke runs against (true) or along (false) its model marker's order, in
 #: place of the direction its ends give (open pairs) or the best fit gives (closed ones).
 REVERSE_ATTR = "celtex:reverse"
+#: On a pair: (lo, hi), 0 <= lo < hi <= 1, the stretch of an open model marker the stroke
+#: covers, as fractions of the marker's image arc length, in place of the stretch its ends give.
+MODEL_RANGE_ATTR = "celtex:modelRange"
+
+
+def _model_range_problem(value) -> str | None:
+    """What is wrong with a ``celtex:modelRange`` value, or None."""
+    lo, hi = (float(v) for v in value)
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi <= 1.0):
+        return (f"celtex:modelRange must be (lo, hi) with 0 <= lo < hi <= 1 (fractions of the model marker's "
+                f"length), got ({lo:g}, {hi:g}); to run the stroke the other way set celtex:reverse")
+    return None
 
 
 def define_pair(stage, path: str, *, drawing: str, model: str | None = None, weight: float = 1.0,
-                reverse: bool | None = None):
+                reverse: bool | None = None, model_range: tuple[float, float] | None = None):
     """Author a marker pair in a markers layer (the form :func:`read_pairs` reads): the model
     marker's selector (``celtex:model``; pass None to time-sample it yourself), the drawing
     stroke (``celtex:drawing``) and the pair's weight w_i of eq. (4); where given, the
-    stroke's direction along the model marker (``celtex:reverse``). Returns the prim."""
-    from pxr import Sdf
+    stroke's direction along the model marker (``celtex:reverse``) and the stretch of the
+    model marker it covers (``celtex:modelRange``). Returns the prim."""
+    from pxr import Gf, Sdf
 
     pair = stage.DefinePrim(path)
     selector = pair.CreateAttribute("celtex:model", Sdf.ValueTypeNames.String)
@@ -415,13 +429,18 @@ def define_pair(stage, path: str, *, drawing: str, model: str | None = None, wei
     pair.CreateAttribute("celtex:weight", Sdf.ValueTypeNames.Float).Set(float(weight))
     if reverse is not None:
         pair.CreateAttribute(REVERSE_ATTR, Sdf.ValueTypeNames.Bool).Set(bool(reverse))
+    if model_range is not None:
+        if problem := _model_range_problem(model_range):
+            raise ValueError(f"marker pair {path}: {problem}")
+        pair.CreateAttribute(MODEL_RANGE_ATTR, Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(*map(float, model_range)))
     return pair
 
 
 def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
     """The marker pairs at a frame: children of ``pairs_path`` with ``celtex:model`` (a model
     marker selector), ``celtex:drawing`` (a relationship to a stroke), ``celtex:weight``
-    (> 0, default 1) and, where authored, ``celtex:reverse`` (:data:`REVERSE_ATTR`). A pair whose ``celtex:active`` is false at the frame is left out; a
+    (> 0, default 1) and, where authored, ``celtex:reverse`` and ``celtex:modelRange``
+    (:data:`REVERSE_ATTR`, :data:`MODEL_RANGE_ATTR`). A pair whose ``celtex:active`` is false at the frame is left out; a
     child with neither ``celtex:model`` nor ``celtex:drawing`` is no pair (a scope holding
     the curves of §6.3's extra markers, say) and is passed over."""
     from pxr import Usd
@@ -448,8 +467,12 @@ def read_pairs(stage, pairs_path: str, frame: float) -> list[PairSpec]:
             raise BadInput(f"marker pair {prim.GetPath()}: celtex:weight must be a positive number, got {weight:g}")
         reverse = prim.GetAttribute(REVERSE_ATTR)
         reverse = bool(reverse.Get(time)) if reverse and reverse.HasValue() else None
+        model_range = prim.GetAttribute(MODEL_RANGE_ATTR)
+        model_range = tuple(float(v) for v in model_range.Get(time)) if model_range and model_range.HasValue() else None
+        if model_range is not None and (problem := _model_range_problem(model_range)):
+            raise BadInput(f"marker pair {prim.GetPath()} on frame {frame:g}: {problem}")
         pairs.append(PairSpec(prim.GetName(), str(model.Get(time)), targets[0].name, weight,
-                              str(prim.GetPath()), str(targets[0]), reverse))
+                              str(prim.GetPath()), str(targets[0]), reverse, model_range))
     return pairs
 
 
@@ -501,6 +524,12 @@ def pair_problems(stage, pairs_path: str, where: str) -> list[str]:
             if not isinstance(selector, str) or not SELECTOR.match(selector):
                 problems.append(f"{at}.celtex:model: {selector!r} is no model marker selector; one of "
                                 f"{'|'.join(MODEL_LABELS)} with an optional :N (N-th longest), or {ST_PREFIX}<curve prim>")
+        model_range = prim.GetAttribute(MODEL_RANGE_ATTR)
+        if model_range and model_range.HasValue():
+            times = model_range.GetTimeSamples()
+            values = [model_range.Get(Usd.TimeCode(t)) for t in times] if times else [model_range.Get()]
+            for problem in dict.fromkeys(filter(None, map(_model_range_problem, values))):
+                problems.append(f"{at}.{problem}")
     if count == 0:
         layer = root.GetPrimStack()[0].layer
         problems.append(
@@ -510,11 +539,47 @@ def pair_problems(stage, pairs_path: str, where: str) -> list[str]:
     return problems
 
 
-def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: float) -> MarkerCurve:
+#: A silhouette whose st lies this close to a border's value (u or v = 0 or 1) along a stretch
+#: of it lies on that border there: the silhouette stage's parameter tolerance (§4.1).
+ON_BORDER_TOLERANCE = 0.05
+#: ... along at least this many image pixels: a stretch a stroke can be paired with.
+ON_BORDER_MIN_PX = 8.0
+
+
+def on_border_length(marker: MarkerCurve, border: str, *, periodic: tuple[bool, bool] = (False, False),
+                     samples: int = 256) -> float:
+    """How many image pixels of a marker lie on the border ``border`` (``border:u0`` ...):
+    the length of its stretches whose st is within :data:`ON_BORDER_TOLERANCE` of the
+    border's value (none on an axis that wraps: it has no border)."""
+    axis, value = divmod(BORDER_LABELS.index(border), 2)
+    if periodic[axis]:
+        return 0.0
+    t = np.linspace(0.0, 1.0, samples, endpoint=not marker.closed)
+    xy, st = marker.evaluate(t), marker.evaluate_st(t)
+    on = np.abs(st[:, axis] - value) <= ON_BORDER_TOLERANCE
+    if marker.closed:
+        xy, on = np.vstack([xy, xy[:1]]), np.append(on, on[0])
+    steps = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    return float(steps[on[:-1] & on[1:]].sum())
+
+
+def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: float, *,
+                        periodic: tuple[bool, bool] = (False, False)) -> MarkerCurve:
     """The model marker a selector names: ``<label>[:<index>]``, index 0 being the longest
-    marker of that label on the frame (``silhouette:0``, ``border:u0``, ``border:u0:1``)."""
+    marker of that label on the frame (``silhouette:0``, ``border:u0``, ``border:u0:1``).
+
+    A border seen edge-on is found as part of the outline, labelled a silhouette; such a
+    silhouette answers to the border's name too: after the markers labelled with the border
+    (so their indices never change), a border selector counts the silhouettes that lie on
+    that border along :data:`ON_BORDER_MIN_PX` or more (:func:`on_border_length`), the
+    longest such stretch first. The pair's stroke then covers the stretch it runs along
+    (``celtex.nodes.warp_pairs``)."""
     label, _, index = selector.rpartition(":") if selector.rsplit(":", 1)[-1].isdigit() else (selector, "", "0")
     candidates = _ranked(markers, label)
+    if label in BORDER_LABELS and int(index) >= len(candidates):
+        along = [(on_border_length(m, label, periodic=periodic), k) for k, m in enumerate(markers)
+                 if m.label == SILHOUETTE]
+        candidates += [markers[k] for length, k in sorted(along, key=lambda a: -a[0]) if length >= ON_BORDER_MIN_PX]
     if int(index) >= len(candidates):
         found = ", ".join(sorted({m.label for m in markers})) or "none"
         raise BadInput(f"no model marker {selector!r} on frame {frame:g} ({len(candidates)} with label {label!r}; "

@@ -38,7 +38,7 @@ class WarpNode(NodeType):
         Param("model", "prim", None, "the UsdGeom.Mesh to warp"),
         Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
         Param("pairs", "prim", None, "scope of the marker pairs (celtex:model selector, celtex:drawing, celtex:weight, "
-              "celtex:reverse)"),
+              "celtex:reverse, celtex:modelRange)"),
         Param("epsilon", "float", 1e-4, "ε of eq. (3): larger is smoother, smaller more precise (§6.1)", range=(1e-12, None)),
         Param("f", "float", 2.5, "exponent of eq. (3): how fast a marker's contribution falls off with distance", range=(0.0, 16.0)),
         Param("distance", "token", "world", "d(t): world-space distance on the reference mesh, or along its surface",

@@ -207,7 +207,8 @@ class Orientation:
     reverse : bool
         The stroke runs against the model marker's order (its points are taken backwards).
     model_range : (float, float)
-        The stretch of the model marker the pair covers, as arclength fractions lo < hi.
+        The stretch of the model marker the pair covers, as arclength fractions lo < hi (on a
+        closed model marker, :func:`loop_stretch`, lo > hi where it passes the first point).
     ends : (float, float)
         Where the stroke's first and last points lie along the model marker: the arclength
         fractions of their closest points in the image.
@@ -264,9 +265,8 @@ def open_orientation(model_xy: np.ndarray, drawing_xy: np.ndarray, *, reverse: b
     When f0 and f1 lie closer together than :data:`NEAR_TIE` of the stroke's length (a
     stroke across the marker, or far from it), they say little: the stroke is then paired
     with the whole model marker, its ends matched to the nearer ends of the marker.
-    ``model_range`` (lo < hi, arclength fractions) gives the stretch instead (a §6.3 extra
-    marker's is its whole st curve), and ``reverse`` the direction (the pair's
-    ``celtex:reverse``).
+    ``model_range`` (lo < hi, arclength fractions) gives the stretch instead, and
+    ``reverse`` the direction (the pair's ``celtex:modelRange`` and ``celtex:reverse``).
     """
     model_xy, drawing_xy = np.asarray(model_xy, np.float64), np.asarray(drawing_xy, np.float64)
     (f0, f1), _ = closest_fractions(model_xy, drawing_xy[[0, -1]])
@@ -354,40 +354,87 @@ def _describe(spec: PairSpec, o: Orientation) -> str:
     return f"{spec.name} {how} {spec.model} ({stretch}; {source})"
 
 
+def loop_stretch(model: ModelPolyline, drawing_xy: np.ndarray, *, reverse: bool | None = None,
+                 model_range: tuple[float, float] | None = None) -> tuple[ModelPolyline, Orientation]:
+    """The stretch of a closed model marker that an open stroke runs along, as an open model
+    marker (a silhouette of which the drawing shows only part, or a border seen edge-on within
+    the outline).
+
+    As for :func:`open_orientation`, the stroke's ends are put on the loop at their closest
+    points, f0 and f1; of the two arcs between them the stroke covers the one its middle lies
+    along, and runs along the loop's order when that arc goes from f0 forward to f1.
+    ``reverse`` picks the other arc's direction instead; ``model_range`` (lo < hi, fractions of
+    the loop's arc length from its first point) gives the stretch. Returns the stretch, which
+    runs in the loop's order, and the orientation (its ``model_range`` the stretch's ends on
+    the loop: lo > hi where it passes the loop's first point).
+    """
+    xy, P, st = (np.vstack([a, a[:1]]) for a in (model.xy, model.P, model.st))
+    arc, stroke = _arc_length(xy), _arc_length(drawing_xy)
+    middle = np.array([np.interp(0.5 * stroke[-1], stroke, drawing_xy[:, c]) for c in range(2)])
+    (f0, fm, f1), _ = closest_fractions(xy, np.stack([drawing_xy[0], middle, drawing_xy[-1]]))
+    span = (f1 - f0) % 1.0
+    if reverse is None:
+        reverse, by = bool((fm - f0) % 1.0 > span), "ends"
+    else:
+        by = "celtex:reverse"
+    begin, span = (f1, 1.0 - span) if reverse else (f0, span)
+    if model_range is not None:
+        begin, span = model_range[0], model_range[1] - model_range[0]
+    margin = span * arc[-1] / stroke[-1]
+    # the loop twice round, so that a stretch past its first point is one piece
+    twice = [np.vstack([a, a[1:]]) for a in (xy, P, st)]
+    cut = _arc_stretch(twice[0], twice, begin / 2.0, (begin + span) / 2.0)
+    orientation = Orientation(bool(reverse), (float(begin), float((begin + span) % 1.0 if span < 1 else 1.0)),
+                              (float(f0), float(f1)), float(margin), by)
+    return ModelPolyline(*cut, closed=False), orientation
+
+
 def pair_samples(spec: PairSpec, model: MarkerCurve | ModelPolyline, drawing: MarkerCurve, *, samples: int,
                  periodic: tuple[bool, bool], frame: float = 0.0,
                  report: Reporter | None = None) -> tuple[MarkerPairSamples, Orientation | None]:
     """Sample a model marker (a detected one, or a lifted §6.3 extra marker) and its drawing
-    marker densely and build the pair (§5.3), with the open pair's orientation.
+    marker densely and build the pair (§5.3), with the open stroke's orientation.
 
-    An open pair is oriented by :func:`open_orientation` from the pair's ``reverse`` where
-    authored, over the whole marker for a §6.3 extra marker (drawn in st for this stroke); a near tie is a warning to ``report`` naming the pair and frame. A
-    closed pair is phased by :func:`align_pair` (in the direction ``reverse`` names, if any).
+    An open stroke on an open model marker is oriented by :func:`open_orientation` from the
+    pair's ``reverse`` and ``model_range`` where authored, over the whole marker for a §6.3
+    extra marker (drawn in st for this stroke); on a closed model marker it covers the stretch
+    :func:`loop_stretch` finds. A near tie is a warning to ``report`` naming the pair and
+    frame. A closed stroke on a closed model marker is phased by :func:`align_pair` (in the
+    direction ``reverse`` names, if any).
     """
-    if model.closed != drawing.closed:
-        raise BadInput(f"marker pair {spec.name!r}: the model marker {spec.model!r} is "
-                       f"{'closed' if model.closed else 'open'}, the drawing marker {spec.drawing!r} is not")
+    if drawing.closed and not model.closed:
+        raise BadInput(f"marker pair {spec.name!r}: the model marker {spec.model!r} is open, the drawing marker "
+                       f"{spec.drawing!r} is closed on frame {frame:g}: a closed stroke needs a closed model marker")
+    if model.closed and drawing.closed and spec.model_range is not None:
+        raise BadInput(f"marker pair {spec.name!r}: celtex:modelRange names the stretch an open stroke covers, but "
+                       f"the drawing marker {spec.drawing!r} is closed on frame {frame:g}")
     dense = max(4 * samples, 512)
-    t = np.linspace(0.0, 1.0, dense, endpoint=not model.closed)
     if isinstance(model, MarkerCurve):
+        t = np.linspace(0.0, 1.0, dense, endpoint=not model.closed)
         model = ModelPolyline(model.evaluate(t), model.evaluate_P(t), model.evaluate_st(t), model.closed)
-    drawing_xy = drawing.evaluate(t)
-    orientation = None
+    drawing_xy = drawing.evaluate(np.linspace(0.0, 1.0, dense, endpoint=not drawing.closed))
+    orientation, loop = None, model.closed and not drawing.closed
     try:
-        if not model.closed:
+        if loop:
+            model, orientation = loop_stretch(model, drawing_xy, reverse=spec.reverse, model_range=spec.model_range)
+            stretch = replace(orientation, model_range=(0.0, 1.0))
+        elif not model.closed:
             extra = spec.model.startswith(ST_PREFIX)
-            orientation = open_orientation(model.xy, drawing_xy, reverse=spec.reverse,
-                                           model_range=(0.0, 1.0) if extra else None)
-            if orientation.near_tie and spec.reverse is None and report is not None:
-                gap = abs(orientation.ends[1] - orientation.ends[0]) * _arc_length(model.xy)[-1]
-                report.warn(f"marker pair {spec.name!r} on frame {frame:g}: the ends of stroke {spec.drawing!r} lie "
-                            f"{gap:.1f} px apart along the model marker {spec.model!r} ({orientation.margin:.2f} of "
-                            "the stroke's length), so which way it runs is a near tie: paired "
-                            "with the whole marker, end to nearer end; set celtex:reverse on the pair to say",
-                            where=tuple(drawing_xy[0]), subject=spec.name)
+            orientation = stretch = open_orientation(
+                model.xy, drawing_xy, reverse=spec.reverse,
+                model_range=(0.0, 1.0) if extra and spec.model_range is None else spec.model_range)
+        if orientation is not None and orientation.near_tie and spec.reverse is None and report is not None:
+            gap = orientation.margin * _arc_length(drawing_xy)[-1]
+            how = ("paired with the whole marker, end to nearer end" if spec.model_range is None and not loop
+                   else "paired as found")
+            report.warn(f"marker pair {spec.name!r} on frame {frame:g}: the ends of stroke {spec.drawing!r} lie "
+                        f"{gap:.1f} px apart along the model marker {spec.model!r} ({orientation.margin:.2f} of "
+                        f"the stroke's length), so which way it runs is a near tie: {how}; set celtex:reverse "
+                        "(and celtex:modelRange) on the pair to say", where=tuple(drawing_xy[0]), subject=spec.name)
         pair = pair_samples_from_polylines(
             spec.name, model.xy, model.P, model.st, drawing_xy, samples=samples, weight=spec.weight,
-            closed=model.closed, st_periodic=periodic, align=not model.closed, orientation=orientation)
+            closed=model.closed, st_periodic=periodic, align=not model.closed,
+            orientation=None if orientation is None else stretch)
         if model.closed:
             pair = align_pair(pair, reverse=spec.reverse)
     except ValueError as exc:
@@ -433,7 +480,7 @@ def frame_markers(stage, specs: Sequence[PairSpec], pairs_path: str, frame: floa
                     continue
                 model = lifted_marker(spec.name, st, closed, mesh, camera, dense=max(4 * samples, 512))
             else:
-                model = select_model_marker(model_markers, spec.model, frame)
+                model = select_model_marker(model_markers, spec.model, frame, periodic=periodic)
         except (BadInput, ValueError) as exc:
             message = str(exc)
             raise BadInput(message if message.startswith(where) else f"{where}: {message}") from None

@@ -181,6 +181,52 @@ def test_pairs_read_from_hand_written_usda_and_authored_alike():
     assert authored(made.GetRootLayer(), "/Markers/Pairs/outline") == authored(hand.GetRootLayer(), "/Markers/Pairs/outline")
 
 
+PARTIAL = """#usda 1.0
+def Scope "Markers"
+{
+    def "Pairs"
+    {
+        def "side"
+        {
+            custom rel celtex:drawing = </Markers/Strokes/side>
+            custom string celtex:model = "border:u0"
+            custom float2 celtex:modelRange.timeSamples = { 1: (0, 0.3), 2: (0.25, 0.75) }
+            custom bool celtex:reverse = 1
+            custom float celtex:weight = 1
+        }
+    }
+}
+"""
+
+
+def test_a_pair_s_direction_and_stretch_read_from_hand_written_usda_and_authored_alike():
+    hand = _stage(PARTIAL)
+    (one,), (two,) = read_pairs(hand, "/Markers/Pairs", 1), read_pairs(hand, "/Markers/Pairs", 2)
+    assert (one.reverse, one.model_range, two.model_range) == (True, pytest.approx((0.0, 0.3)), (0.25, 0.75))
+    made = Usd.Stage.CreateInMemory()
+    made.DefinePrim("/Markers/Pairs")
+    define_pair(made, "/Markers/Pairs/side", model="border:u0", drawing="/Markers/Strokes/side", reverse=True,
+                model_range=(0.25, 0.75))
+    (back,) = read_pairs(made, "/Markers/Pairs", 1)
+    assert (back.reverse, back.model_range) == (True, (0.25, 0.75))
+    (plain,) = read_pairs(_stage(PAIRS), "/Markers/Pairs", 2)
+    assert (plain.reverse, plain.model_range) == (None, None)  # not authored: found from the stroke's ends
+
+
+def test_a_bad_model_range_is_refused_naming_pair_and_frame():
+    from celtex.nodes.markers_layer import pair_problems
+
+    stage = _stage(PARTIAL.replace("2: (0.25, 0.75)", "2: (0.8, 0.2)"))
+    with pytest.raises(BadInput, match=r"marker pair /Markers/Pairs/side on frame 2: celtex:modelRange must be "
+                                       r"\(lo, hi\) with 0 <= lo < hi <= 1"):
+        read_pairs(stage, "/Markers/Pairs", 2)
+    assert read_pairs(stage, "/Markers/Pairs", 1)  # frame 1's range is good
+    (problem,) = [p for p in pair_problems(stage, "/Markers/Pairs", "/Graph/Warp.inputs:pairs") if "modelRange" in p]
+    assert problem.startswith("marker pair /Markers/Pairs/side.celtex:modelRange must be") and "(0.8, 0.2)" in problem
+    with pytest.raises(ValueError, match="celtex:modelRange must be"):
+        define_pair(Usd.Stage.CreateInMemory(), "/P/x", model="border:u0", drawing="/S/x", model_range=(0.5, 1.5))
+
+
 def test_a_pair_without_its_drawing_is_refused_naming_the_prim():
     stage = _stage(PAIRS.replace("custom rel celtex:drawing = </Markers/Strokes/outline>", ""))
     with pytest.raises(BadInput, match="marker pair /Markers/Pairs/outline needs celtex:model"):
@@ -422,9 +468,10 @@ def test_st_curves_are_read_under_the_pairs_scope_only():
         read_curve_points(stage, "/Markers/Pairs/stripe/curve", "/Markers/Pairs", 2, "pair stripe")
 
 
-def _line(label: str, length: float, y: float) -> MarkerCurve:
+def _line(label: str, length: float, y: float, st=(0.5, 0.5)) -> MarkerCurve:
+    """A straight marker; its st constant, by default inside the texture (on no border)."""
     return MarkerCurve(label=label, closed=False, xy=np.stack([np.linspace(0, length, 4), np.full(4, y)], axis=1),
-                       st=np.zeros((4, 2)), P=np.zeros((4, 3)), texture_id=1)
+                       st=np.tile(st, (4, 1)), P=np.zeros((4, 3)), texture_id=1)
 
 
 def test_every_listed_selector_names_its_marker_longest_first():
@@ -438,3 +485,23 @@ def test_every_listed_selector_names_its_marker_longest_first():
     assert select_model_marker(markers, "border:u0", 1) is named[1][1]  # no index: the longest
     with pytest.raises(BadInput, match="no model marker 'border:u0:3' on frame 1"):
         select_model_marker(markers, "border:u0:3", 1)
+
+
+def test_a_silhouette_lying_on_a_border_answers_to_the_border_s_name_too():
+    """A border seen edge-on is found as part of the outline, labelled a silhouette: a pair
+    naming the border still gets it (after the markers labelled with the border)."""
+    edge_on = _line("silhouette", 40, 1, st=(0.3, 0.02))   # v within the tolerance of 0 all along
+    markers = [_line("silhouette", 90, 0), edge_on, _line("border:u0", 30, 2)]
+    assert select_model_marker(markers, "border:v0", 1) is edge_on
+    assert select_model_marker(markers, "silhouette:1", 1) is edge_on  # and still by its own name
+    assert select_model_marker(markers, "border:u0", 1) is markers[2]
+    with pytest.raises(BadInput, match="no model marker 'border:u0:1' on frame 1"):
+        select_model_marker(markers, "border:u0:1", 1)                 # the other silhouettes lie on no border
+    real = _line("border:v0", 20, 3, st=(0.5, 0.0))
+    assert select_model_marker([*markers, real], "border:v0", 1) is real  # a marker labelled so comes first
+    assert select_model_marker([*markers, real], "border:v0:1", 1) is edge_on
+    with pytest.raises(BadInput, match="no model marker 'border:v0'"):
+        select_model_marker(markers, "border:v0", 1, periodic=(False, True))  # v wraps: no border there
+    short = _line("silhouette", 6, 1, st=(0.3, 0.0))                  # under 8 px on it: no stretch to pair
+    with pytest.raises(BadInput, match="no model marker 'border:v0'"):
+        select_model_marker([short], "border:v0", 1)

@@ -664,6 +664,59 @@ def test_pairing_reports_each_open_pair_s_choice_and_warns_of_a_near_tie():
     assert not messages.warnings                                             # the user has said which way
 
 
+class _Stroke:
+    """A drawing marker as pairing sees one: ``evaluate(t)`` along its polyline (t its arclength fraction)."""
+
+    def __init__(self, points, closed: bool = False):
+        self.points, self.closed = np.asarray(points, float), closed
+
+    def evaluate(self, t):
+        points = np.vstack([self.points, self.points[:1]]) if self.closed else self.points
+        arc = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+        return np.column_stack([np.interp(np.asarray(t) * arc[-1], arc, points[:, c]) for c in range(2)])
+
+
+def test_a_pair_s_model_range_gives_the_stretch_its_stroke_covers():
+    from celtex.nodes.markers_layer import PairSpec
+    from celtex.nodes.warp_pairs import ModelPolyline, pair_samples
+
+    xy, P, st = _curl_marker()
+    stroke = _Stroke(_curl(np.linspace(0.5, 0.8, 100)) * 1.0 + 40.0)      # drawn 57 px aside
+    spec = PairSpec("side", "border:u0", "side", 1.0, model_range=(0.5, 0.8))
+    pair, found = pair_samples(spec, ModelPolyline(xy, P, st, closed=False), stroke, samples=64,
+                               periodic=(False, False))
+    assert found.model_range == (0.5, 0.8) and not found.reverse
+    np.testing.assert_allclose(pair.model_xy[[0, -1]], _curl([0.5, 0.8]), atol=0.05)  # measured 0.0 px
+    np.testing.assert_allclose(pair.model_st[[0, -1], 0], [0.5, 0.8], atol=1e-3)
+
+
+def test_an_open_stroke_over_part_of_a_closed_model_marker_pairs_that_stretch():
+    """A silhouette the drawing shows only part of (issue 12): an open stroke over a quarter
+    of a closed outline, across the loop's first point, drawn either way round."""
+    from celtex.nodes.markers_layer import PairSpec
+    from celtex.nodes.warp_pairs import ModelPolyline, pair_samples
+
+    n = 720
+    angle = 2 * np.pi * np.arange(n) / n
+    loop = np.column_stack([300 + 150 * np.cos(angle), 300 + 150 * np.sin(angle)])
+    model = ModelPolyline(loop, np.column_stack([loop / 100.0, np.zeros(n)]),
+                          np.column_stack([np.arange(n) / n, np.full(n, 0.5)]), closed=True)
+    arc = np.radians(np.linspace(-45.0, 45.0, 90))
+    stroke = np.column_stack([300 + 152 * np.cos(arc), 300 + 152 * np.sin(arc)])
+    spec = PairSpec("rim", "silhouette:0", "rim", 1.0)
+    for drawn, backwards in ((stroke, False), (stroke[::-1], True)):
+        pair, found = pair_samples(spec, model, _Stroke(drawn), samples=64, periodic=(True, False))
+        assert found.reverse is backwards and found.by == "ends"
+        assert found.model_range == pytest.approx((0.875, 0.125), abs=1e-3)  # passing the loop's first point
+        assert not pair.closed
+        np.testing.assert_allclose(pair.model_xy[[0, -1]], loop[[n * 7 // 8, n // 8]], atol=0.1)
+        assert np.linalg.norm(pair.drawing_xy - pair.model_xy, axis=1).max() < 2.1  # measured 2.0 px: the offset
+        assert np.all((pair.model_st[:, 0] > 0.87) | (pair.model_st[:, 0] < 0.13))  # st across the seam
+    reversed_spec = replace(spec, reverse=True)                      # the other way round the loop, as told
+    pair, found = pair_samples(reversed_spec, model, _Stroke(stroke), samples=64, periodic=(True, False))
+    assert found.reverse and found.model_range == pytest.approx((0.125, 0.875), abs=1e-3)
+
+
 def test_st_is_sampled_across_the_u_seam():
     """Seen from above, the ball's silhouette winds once round in u: its st samples and st
     tangents must stay right across the seam (u wraps from 1 to 0)."""

@@ -146,7 +146,8 @@ class Scene:
         self.stage.GetRootLayer().Save()
         out = self.root / "out"
         out.mkdir(exist_ok=True)
-        WarpNode().compute(Context(self.stage, self.layers(), out, **params))
+        self.context = Context(self.stage, self.layers(), out, **params)  # its messages, for the tests
+        WarpNode().compute(self.context)
         over = Usd.Stage.Open(str(out / "mesh.usda"))
         warped = np.asarray(UsdGeom.Mesh.Get(over, "/Model/Mesh").GetPointsAttr().Get(1.0), dtype=np.float64)
         before = self.mesh.source_points()
@@ -291,3 +292,26 @@ def test_lifting_st_onto_a_uv_sphere_follows_the_analytic_sphere_across_its_seam
     np.testing.assert_allclose(lift_st(mesh, st + [1.0, 0.0]), P, atol=1e-12)  # u wraps
     with pytest.raises(ValueError, match=r"the first #1 at \(u, v\) = \(0.5, 1.3\)"):
         lift_st(mesh, [[0.5, 0.5], [0.5, 1.3]])
+
+
+def test_a_stroke_over_part_of_a_border_pulls_only_that_part_and_the_node_says_so(scene):
+    """A border partly hidden in the drawing (issue 12): the artist strokes the 40 % that shows
+    (here exactly where the model's border lies). Paired whole, the model border would be
+    stretched onto the short stroke; paired by where the stroke's ends lie, the plane stays
+    where it is. A ``celtex:modelRange`` on the pair gives the stretch instead."""
+    shown = scene.project(plane_point(st_line((0, 0), (0, 0.4))))
+    (k,) = [i for i, m in enumerate(scene.drawing_markers) if m.label == "left"]
+    scene.drawing_markers[k] = MarkerCurve("left", False, fit_points(shown, max_error=0.05).ctrl)
+    before, after = scene.warp()
+    moved = np.linalg.norm(after - before, axis=1)
+    st = scene.mesh.st[np.argsort(scene.mesh.source_point)]
+    left = st[:, 0] < 1e-9
+    print(f"left border vertices: moved max {moved[left].max():.3f} px; all: max {moved.max():.3f} px")
+    assert moved[left].max() < 0.2  # px; measured 0.000 (paired whole, celtex:modelRange = (0, 1): 44.0)
+    ((level, note),) = [m for m in scene.context.messages if m[1].startswith("open pairs run along")]
+    assert level == "note" and "left along border:left (0.00-0." in note
+    scene.stage.GetPrimAtPath("/Markers/Pairs/left").CreateAttribute(
+        "celtex:modelRange", Sdf.ValueTypeNames.Float2).Set(Gf.Vec2f(0.0, 0.2))
+    _, squeezed = scene.warp()
+    assert any("left along border:left (0.00-0.20;" in text for _, text in scene.context.messages)
+    assert np.linalg.norm(squeezed - before, axis=1)[left].max() > 10.0  # the 0.2-0.4 stretch pulled on
