@@ -398,7 +398,7 @@ class PairSpec:
 #: On a pair: the stroke runs against (true) or along (false) its model marker's order, in
 #: place of the direction its ends give (open pairs) or the best fit gives (closed ones).
 REVERSE_ATTR = "celtex:reverse"
-#: On a pair: (lo, hi), 0 <= lo < hi <= 1, the stretch of an open model marker the stroke
+#: On a pair: (lo, hi), 0 <= lo < hi <= 1, the stretch of the model marker an open stroke
 #: covers, as fractions of the marker's image arc length, in place of the stretch its ends give.
 MODEL_RANGE_ATTR = "celtex:modelRange"
 
