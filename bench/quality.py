@@ -47,7 +47,7 @@ from truth_cases import CASES, TruthCase  # noqa: E402
 from truth_markers import truth_marker_pairs  # noqa: E402
 
 from celtex.nodes.uv_render import render_uv_image  # noqa: E402
-from celtex.nodes.warp import MarkerPairSamples, warp_mesh_points  # noqa: E402
+from celtex.nodes.warp_equations import MarkerPairSamples, warp_mesh_points  # noqa: E402
 METHODS = ("celtex world", "celtex surface", "TPS", "Beier-Neely")
 
 

@@ -37,7 +37,8 @@ from celtex.nodes.render import TexturedMesh, render_textured  # noqa: E402
 from celtex.nodes.silhouette import find_chains  # noqa: E402
 from celtex.nodes.trace import scissors_cost, trace_stroke  # noqa: E402
 from celtex.nodes.uv_render import render_uv_image  # noqa: E402
-from celtex.nodes.warp import pair_samples, warp_mesh_points  # noqa: E402
+from celtex.nodes.warp_equations import warp_mesh_points  # noqa: E402
+from celtex.nodes.warp_pairs import pair_samples  # noqa: E402
 
 STAGES = ("uv_render", "silhouette", "fit", "ghostbust", "trace", "warp", "render", "composite")
 SAMPLES = 256  # per marker, the warp node's default
@@ -71,7 +72,7 @@ def one_frame(mesh, camera, texture, plate) -> tuple[dict[str, float], dict[str,
     fit_drawing, drawing = timed(lambda: [fit_trace(c) for c in traced])
     t["fit"] = fit_model + fit_drawing
     specs = [PairSpec(f"pair{k}", m.label, f"stroke{k}", 1.0) for k, m in enumerate(markers)]
-    pairs = [pair_samples(s, m, d, samples=SAMPLES, periodic=(False, False))
+    pairs = [pair_samples(s, m, d, samples=SAMPLES, periodic=(False, False))[0]
              for s, m, d in zip(specs, markers, drawing)]
     t["warp"], warped = timed(lambda: warp_mesh_points(mesh.points, camera, pairs))
     layer = TexturedMesh(replace(mesh, points=warped), texture)

@@ -11,7 +11,7 @@ from truth_markers import truth_marker_pairs
 from celtex.nodes.camera import look_at_camera
 from celtex.nodes.mesh import uv_sphere
 from celtex.nodes.uv_render import render_uv_image
-from celtex.nodes.warp import warp_mesh_points
+from celtex.nodes.warp_equations import warp_mesh_points
 
 H, W = 60, 90
 

@@ -20,7 +20,8 @@ from celtex.nodes.ghostbust import ghostbust
 from celtex.nodes.mesh import TriMesh, border_labels
 from celtex.nodes.silhouette import find_chains
 from celtex.nodes.surface_lift import lift_st
-from celtex.nodes.warp import MarkerPairSamples, pair_samples_from_polylines
+from celtex.nodes.warp_equations import MarkerPairSamples
+from celtex.nodes.warp_pairs import open_orientation, pair_samples_from_polylines
 
 SAMPLES = 256  # per marker, the warp node's default
 
@@ -37,6 +38,10 @@ def truth_marker_pairs(model: TriMesh, deformed: TriMesh, truth: dict, camera: C
         P = lift_st(model, st)
         xy, _ = camera.project(P)
         st[:, list(np.flatnonzero(periodic))] %= 1.0
-        pairs.append(pair_samples_from_polylines(f"{marker.label}#{k}", xy, P, st, marker.evaluate(t),
-                                                 samples=SAMPLES, closed=marker.closed, st_periodic=periodic))
+        drawn = marker.evaluate(t)
+        # the model curve is the drawing marker's own st curve: paired whole, as the warp node pairs an
+        # extra marker (st:), its direction from where the drawn ends lie
+        whole = None if marker.closed else open_orientation(xy, drawn, model_range=(0.0, 1.0))
+        pairs.append(pair_samples_from_polylines(f"{marker.label}#{k}", xy, P, st, drawn, samples=SAMPLES,
+                                                 closed=marker.closed, st_periodic=periodic, orientation=whole))
     return pairs
