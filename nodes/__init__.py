@@ -18,6 +18,7 @@ def register(registry) -> None:
     from celtex.nodes.ghostbust import GhostbustNode
     from celtex.nodes.render import RenderNode
     from celtex.nodes.scan import ScanNode
+    from celtex.nodes.shade import ShadeNode
     from celtex.nodes.silhouette import SilhouetteNode
     from celtex.nodes.trace import TraceNode
     from celtex.nodes.uv_render import UvRenderNode
@@ -25,7 +26,7 @@ def register(registry) -> None:
     from celtex.nodes.warp import WarpNode
 
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
-                      WarpNode, RenderNode, StMapNode, AovsNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
+                      WarpNode, RenderNode, StMapNode, AovsNode, ShadeNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
         registry.register(node_type)
     register_upgrades(registry)  # shots written for older versions of these types
     # layers/ is a USD search path: shots sublayer @celtex/standard_graph.usda@, found
