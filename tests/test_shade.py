@@ -147,3 +147,14 @@ def test_a_shade_node_whose_light_is_not_a_light_is_an_invalid_shot(tmp_path, ca
     err = capsys.readouterr().err
     assert "/Graph/Shade" in err and "inputs:light" in err and "DistantLight or SphereLight" in err, err
     assert not (shot.parent / ".celtex").exists()
+
+
+def test_a_sphere_light_above_the_ball_casts_the_disc_its_tangent_cone_cuts_from_the_ground():
+    # the light 20 above the ball's centre: the cone of rays grazing the ball (half-angle
+    # asin(0.5 / 20)) meets the ground, 21.5 below the light, in a disc of radius 0.5377
+    shading, seen, world = passes_of(ball_over_the_ground(), Light("sphere", np.array([0.0, 20.0, 0.0]), np.ones(3)))
+    on_ground = seen & (np.abs(world[..., 1] + 1.5) < 1e-3)
+    from_axis = np.hypot(world[..., 0], world[..., 2])[on_ground]
+    shadow = shading["shadow"][on_ground]
+    rim = 21.5 * np.tan(np.arcsin(0.5 / 20.0))  # measured: its rim between 0.5353 and 0.5403
+    assert shadow[from_axis < rim - 0.02].max() == 0 and shadow[from_axis > rim + 0.02].min() == 1
