@@ -11,6 +11,7 @@ from pathlib import Path
 
 def register(registry) -> None:
     """Register celtex's own node types with the engine's registry."""
+    from celtex.nodes.acquire import AcquireNode
     from celtex.nodes.aovs import AovsNode, StMapNode
     from celtex.nodes.composite import CompositeNode, PreviewNode
     from celtex.nodes.contact_sheet import ContactRowNode, ContactSheetNode
@@ -26,7 +27,7 @@ def register(registry) -> None:
     from celtex.nodes.warp import WarpNode
 
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
-                      WarpNode, RenderNode, StMapNode, AovsNode, ShadeNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
+                      WarpNode, RenderNode, StMapNode, AovsNode, ShadeNode, AcquireNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
         registry.register(node_type)
     register_upgrades(registry)  # shots written for older versions of these types
     # layers/ is a USD search path: shots sublayer @celtex/standard_graph.usda@, found

@@ -1,7 +1,7 @@
 """celtex.nodes' subcommands of ``celtex``, added through the ``celtex.commands`` entry point
 (graph/cli.py): ``celtex markers list|preview`` (:mod:`celtex.nodes.markers_view`) and
 ``celtex markers auto`` (:mod:`celtex.nodes.markers_auto`), ``celtex export``
-(:mod:`celtex.nodes.export`).
+(:mod:`celtex.nodes.export`), ``celtex acquire`` (:mod:`celtex.nodes.acquire`).
 
 Kept light: building the parser imports no stage; a command imports what it runs.
 """
@@ -63,3 +63,11 @@ def add_commands(subparsers) -> None:
     p.add_argument("--warp", metavar="NODE", help="only this warp node's model (default: every warp's)")
     p.add_argument("-o", "--output", type=Path, required=True, help="the USD layer to write (.usda, .usdc or .usd)")
     p.set_defaults(func=_lazy("cmd_export", "export"))
+    p = add_shot_arguments(subparsers.add_parser(
+        "acquire", help="the texture map the shot's acquire node reads from its photograph (§9.3)",
+        description="Texture acquisition, the warp in reverse: the model warped onto markers drawn on a photograph "
+                    "says where the photograph sees each texel; the shot's acquire node (schemas/files/acquire.md) "
+                    "reads it back into a texture map, transparent where the photograph does not see the surface."))
+    p.add_argument("--frame", type=int, help="the frame (default: the shot's first)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="the texture EXR to write")
+    p.set_defaults(func=_lazy("cmd_acquire", "acquire"))

@@ -22,6 +22,7 @@ BEAUTY = WireKind("beauty", "exr", "a rendered layer: premultiplied ACEScg RGBA 
 STMAP = WireKind("stmap", "exr", "texture coordinates per pixel for a compositor's STMap: R = s, G = t, A = coverage (stmap.md)")
 AOVS = WireKind("aovs", "exr", "the warped model's data passes: A, Z, N, P in camera space, st, id (aovs.md)")
 SHADING = WireKind("shading", "exr", "diffuse, highlight and shadow passes of the warped model under a light (§9.1, shade.md)")
+TEXTURE = WireKind("texture", "exr", "a texture map acquired from a photograph: straight ACEScg RGB, A = seen (§9.3, acquire.md)")
 FRAME = WireKind("frame", "exr", "the finished frame: premultiplied ACEScg RGBA (§3f, composite.md)")
 PREVIEW = WireKind("preview", "png", "display code values of an image through an OCIO display and view (composite.md)")
 CONTACT_ROW = WireKind("contact_row", "png", "one frame's row of a contact sheet")

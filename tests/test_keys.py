@@ -14,6 +14,7 @@ from sample_shots import add_output, copy_sample_shot
 from toy_nodes import ToyPeek, ToyPeekAround
 from test_fallible import write as write_fallible_shot
 from test_messages import SHOT as WARNING_SHOT
+from test_acquire import add_acquire
 from test_shade import add_shading
 from toy_shot import write_toy_shot
 
@@ -27,7 +28,8 @@ from celtex.graph.shot import Node, Shot, load_shot
 
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory):
-    """The ball (every celtex node type: it delivers its ST-map, AOVs and shading here too) and the toy shots
+    """The ball (every celtex node type: it delivers its ST-map, AOVs and shading here too, and
+    acquires a texture from its first drawing) and the toy shots
     (every toy type), frames 1-2 rendered: their tasks for frame 1, and their per-shot tasks,
     by node type."""
     folder = tmp_path_factory.mktemp("shots")
@@ -35,6 +37,8 @@ def shots(tmp_path_factory):
     add_output(ball, "StMap", "/Graph/StMap.outputs:stmap", "render/ball_stmap.####.exr")
     add_output(ball, "Aovs", "/Graph/Aovs.outputs:aovs", "render/ball_aovs.####.exr")
     add_shading(ball)
+    add_acquire(ball, "./art/0001.png")
+    add_output(ball, "Acquired", "/Graph/Acquire.outputs:texture", "render/acquired.####.exr")
     (folder / "warning").mkdir()
     (folder / "warning" / "shot.usda").write_text(WARNING_SHOT)
     tasks = {}
