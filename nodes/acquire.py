@@ -28,12 +28,12 @@ from scipy.ndimage import map_coordinates
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.camera import Camera
-from celtex.nodes.colour import OCIO_CONFIG, ColourError, to_scene_linear
-from celtex.nodes.imageio import ImageReadError, read_image, write_exr
+from celtex.nodes.colour import OCIO_CONFIG
+from celtex.nodes.imageio import read_image, write_exr
 from celtex.nodes.kinds import MESH_OVER, TEXTURE
 from celtex.nodes.mesh import TriMesh
 from celtex.nodes.node_io import shot_camera, shot_mesh
-from celtex.nodes.render import stage_with_warp, texture_colourspace
+from celtex.nodes.render import read_colour_image, stage_with_warp
 from celtex.nodes.uv_render import rasterize, render_uv_image
 
 
@@ -127,20 +127,10 @@ class AcquireNode(NodeType):
         (warp_layer,) = ctx.inputs["mesh"]
         mesh = shot_mesh(ctx, p["model"], stage=stage_with_warp(ctx.stage(), warp_layer), st_primvar=p["st_primvar"])
         camera = shot_camera(ctx, p["camera"])
-        try:
-            image = read_image(p["photo"])
-        except ImageReadError as exc:
-            raise BadInput(f"cannot read the photograph: {exc.message}", file=p["photo"]) from None
-        pixels = image.pixels
-        if pixels.shape[:2] != (camera.height, camera.width):
-            raise BadInput(f"the photograph is {pixels.shape[1]}x{pixels.shape[0]}, the shot "
+        _, photo = read_colour_image(p["photo"], p["photo_colourspace"], "photograph", "photo_colourspace")
+        if photo.shape[:2] != (camera.height, camera.width):
+            raise BadInput(f"the photograph is {photo.shape[1]}x{photo.shape[0]}, the shot "
                            f"{camera.width}x{camera.height}", file=p["photo"])
-        rgb = np.repeat(pixels[..., :1], 3, axis=2) if pixels.shape[2] < 3 else pixels[..., :3]
-        colourspace = texture_colourspace(image, p["photo_colourspace"])
-        try:
-            photo = to_scene_linear(rgb, colourspace)
-        except ColourError as exc:
-            raise BadInput(f"the photograph's colour space {colourspace!r}: {exc}", file=p["photo"]) from None
         texture = acquire_texture(photo, mesh, camera, p["width"], p["height"], depth_tolerance=p["depth_tolerance"])
         write_exr(ctx.output("texture"), texture, ("R", "G", "B", "A"), attributes={"oiio:ColorSpace": "ACEScg"})
 

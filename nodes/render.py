@@ -344,6 +344,25 @@ def _read_texture(path: str, what: str) -> Image:
         raise BadInput(f"cannot read the {what}: {exc.message}", file=path) from None
 
 
+def read_colour_image(path: str, requested: str, what: str, param: str) -> tuple[Image, np.ndarray]:
+    """An image file and its colour as scene-linear ACEScg RGB (h, w, 3) float32, converted from
+    :func:`texture_colourspace` (``requested``: ``auto`` or a colour space name, the node's
+    ``param``); a file that cannot be read, of 2 or more than 4 channels, or whose colour
+    space the config does not know is a BadInput naming it. A grey file gives grey RGB."""
+    image = _read_texture(path, what)
+    pixels = image.pixels
+    if pixels.shape[2] not in (1, 3, 4):
+        raise BadInput(f"a {what} has 1, 3 or 4 channels, this one {pixels.shape[2]}", file=path)
+    rgb = np.repeat(pixels[..., :1], 3, axis=2) if pixels.shape[2] == 1 else pixels[..., :3]
+    colourspace = texture_colourspace(image, requested)
+    try:
+        return image, to_scene_linear(rgb, colourspace)
+    except ColourError as exc:
+        said = f"inputs:{param}" if requested != "auto" else "the file's oiio:ColorSpace"
+        raise BadInput(f"{said} {colourspace!r}: {exc}; set inputs:{param} to a colour space of the config",
+                       file=path) from None
+
+
 def stage_with_warp(shot_stage, warp_layer_path):
     """The shot stage with the warp's layer (an over of the model's points) on top, masked as
     the shot stage is (compute sees only the prims it declared)."""
@@ -387,18 +406,8 @@ class RenderNode(NodeType):
             raise BadInput("inputs:texture names no image")
         (warp_layer,) = ctx.inputs["mesh"]
         mesh = shot_mesh(ctx, p["model"], stage=stage_with_warp(ctx.stage(), warp_layer), st_primvar=p["st_primvar"])
-        image = _read_texture(p["texture"], "texture")
+        image, texture = read_colour_image(p["texture"], p["texture_colourspace"], "texture", "texture_colourspace")
         pixels = image.pixels
-        if pixels.shape[2] not in (1, 3, 4):
-            raise BadInput(f"a texture has 1, 3 or 4 channels, this one {pixels.shape[2]}", file=p["texture"])
-        rgb = np.repeat(pixels[..., :1], 3, axis=2) if pixels.shape[2] == 1 else pixels[..., :3]
-        colourspace = texture_colourspace(image, p["texture_colourspace"])
-        try:
-            texture = to_scene_linear(rgb, colourspace)
-        except ColourError as exc:
-            said = "inputs:texture_colourspace" if p["texture_colourspace"] != "auto" else "the file's oiio:ColorSpace"
-            raise BadInput(f"{said} {colourspace!r}: {exc}; set inputs:texture_colourspace to a colour space "
-                           "of the config", file=p["texture"]) from None
         if pixels.shape[2] == 4:
             texture = np.concatenate([texture, pixels[..., 3:4]], axis=2)
         matte = None
