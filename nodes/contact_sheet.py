@@ -54,9 +54,14 @@ def draw_polyline(image: np.ndarray, points: np.ndarray, colour, *, width: float
     alpha = np.clip(width / 2 + 0.5 - dist, 0.0, 1.0)
     cx, cy = np.broadcast_arrays(cx, cy)
     inside = (cx >= 0) & (cx < W) & (cy >= 0) & (cy < H) & (alpha > 0)
-    coverage = np.zeros((H, W))
-    np.maximum.at(coverage, (cy[inside], cx[inside]), alpha[inside])
-    image[...] = image * (1 - coverage[..., None]) + np.asarray(colour) * coverage[..., None]
+    if not inside.any():
+        return
+    cx, cy, alpha = cx[inside], cy[inside], alpha[inside]
+    x0, y0 = cx.min(), cy.min()  # only the box the line touches is painted
+    coverage = np.zeros((cy.max() - y0 + 1, cx.max() - x0 + 1))
+    np.maximum.at(coverage, (cy - y0, cx - x0), alpha)
+    box = image[y0:y0 + coverage.shape[0], x0:x0 + coverage.shape[1]]
+    box[...] = box * (1 - coverage[..., None]) + np.asarray(colour) * coverage[..., None]
 
 
 def uv_panel(uv_images: Sequence[dict[str, np.ndarray]]) -> np.ndarray:
