@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import socket
 import sqlite3
 import time
@@ -32,11 +33,8 @@ FILE_MODE = 0o444  # committed files are read-only: an entry is never edited in 
 
 
 def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
     with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+        return hashlib.file_digest(f, "sha256").hexdigest()
 
 
 @dataclass(frozen=True)
@@ -247,8 +245,7 @@ def _link_once(src: Path, dst: Path) -> None:
         except FileExistsError:
             return
         with os.fdopen(fd, "wb") as out, open(src, "rb") as inp:
-            for block in iter(lambda: inp.read(1 << 20), b""):
-                out.write(block)
+            shutil.copyfileobj(inp, out)
             out.flush()
             os.fsync(out.fileno())
 
