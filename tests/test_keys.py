@@ -96,15 +96,18 @@ def _perturbed(p):
     raise AssertionError(f"no perturbation for {p.type}")
 
 
-def _key(node_type, tmp_path: Path, perturb: str | None, *, path: str = "/N", frame: float = 1.0) -> str:
+def _key(node_type, tmp_path: Path, perturb: str | None, *, path: str = "/N", frame: float = 1.0,
+         texts: tuple[str, str] = ("one", "two")) -> str:
     """The key of a ``node_type`` node at prim ``path`` on ``frame``, every parameter at its
-    default (or its :func:`_perturbed` value for ``perturb``), nothing animated."""
+    default (or its :func:`_perturbed` value for ``perturb``), nothing animated; its asset
+    parameters name ``tmp_path``/a.txt (b.txt perturbed), which hold ``texts``."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
     stage = Usd.Stage.CreateInMemory()
     for name, value in (("A", 1.0), ("B", 2.0)):
         stage.DefinePrim(f"/{name}", "Xform").CreateAttribute("weight", Sdf.ValueTypeNames.Float).Set(value)
     prim = stage.DefinePrim(path)
     prim.CreateAttribute("node:type", Sdf.ValueTypeNames.Token).Set(node_type.name)
-    for n, text in (("a.txt", "one"), ("b.txt", "two")):
+    for n, text in zip(("a.txt", "b.txt"), texts):
         (tmp_path / n).write_text(text)
     for p in node_type.params:
         changed = p.name == perturb
@@ -144,6 +147,50 @@ def test_the_frame_enters_the_key_only_of_a_frame_varying_type(node_type, tmp_pa
     with the frame (DESIGN.md: a frame-invariant node has one key per shot)."""
     same = _key(node_type, tmp_path, None, frame=1.0) == _key(node_type, tmp_path, None, frame=2.0)
     assert same != node_type.frame_varying
+
+
+ASSET_TYPES = [t for t in registry().types() if any(p.type == "asset" for p in t.params)]
+
+
+@pytest.mark.parametrize("node_type", ASSET_TYPES, ids=lambda t: t.name)
+def test_an_asset_parameter_keys_its_file_s_content_not_its_path(node_type, tmp_path):
+    """The key holds an external file's digest: the same bytes in another folder (a shot
+    moved to another disk) keep it; other bytes at the same path change it."""
+    key = _key(node_type, tmp_path / "here", None)
+    assert _key(node_type, tmp_path / "there", None) == key
+    assert _key(node_type, tmp_path / "edited", None, texts=("one!", "two")) != key
+
+
+def test_what_a_node_reads_from_outside_the_shot_enters_its_key_and_only_its_own(tmp_path):
+    """An Environment's identity (the OCIO config, for the colour nodes) is in the key of the
+    types that declare it: another identity re-keys them, and a type without one ignores it."""
+    from celtex.graph.declare import Environment
+
+    base = registry().get("fit")
+    assert not base.environment
+    identity = {"value": "config one"}
+    reading = type("FitReadingInk", (base,), {"environment": (Environment("ink", lambda: identity["value"], "test"),)})
+    before, plain = _key(reading, tmp_path, None), _key(base, tmp_path, None)
+    identity["value"] = "config two"
+    assert _key(reading, tmp_path, None) != before
+    assert _key(base, tmp_path, None) == plain != before
+
+
+def test_a_per_shot_node_s_key_holds_the_frames_it_takes(tmp_path):
+    """A per-shot node's key is over its frames (DESIGN.md): one more frame re-keys it; a
+    per-frame node's ingredients have no frame list at all."""
+    per_shot = registry().get("contact_sheet")
+    stage = Usd.Stage.CreateInMemory()
+    prim = stage.DefinePrim("/Sheet")
+    shot = Shot(tmp_path / "shot.usda", stage, [1, 2, 3], (8, 8), tmp_path, {}, [])
+    node = Node("/Sheet", per_shot, prim)
+    upstream = {i.name: [] for i in per_shot.inputs}
+    keys = [hash_ingredients(node_ingredients(shot, node, None, upstream, None, frames=frames)[0])
+            for frames in ([1, 2], [1, 2, 3])]
+    assert keys[0] != keys[1]
+    ingredients, _ = node_ingredients(shot, Node("/Fit", registry().get("fit"), prim), 1.0,
+                                      {i.name: [] for i in registry().get("fit").inputs}, None)
+    assert "frames" not in ingredients
 
 
 # --- what a prim's digest holds (a node reading a prim: the model, the camera, the markers) --
@@ -206,3 +253,35 @@ def test_ingredients_hash_the_same_whatever_the_order_they_were_gathered_in():
     other = {"inputs": {"b": [], "a": ["k:o"]}, "params": {"epsilon": 1e-4, "f": 2.5}, "type": "warp"}
     assert hash_ingredients(one) == hash_ingredients(other)
     assert hash_ingredients(one) != hash_ingredients({**one, "params": {"f": 2.5, "epsilon": 2e-4}})
+
+
+# --- keys pinned: a cache stays valid across celtex releases --------------------------------
+
+def _numbers_prim():
+    """A typeless prim (no schema attribute or fallback that a USD release may add) holding
+    only numbers, a string and a relationship: nothing hashed by a USD object's repr."""
+    from pxr import Gf, Vt
+
+    stage = Usd.Stage.CreateInMemory()
+    prim = stage.DefinePrim("/Numbers")
+    prim.CreateAttribute("points", Sdf.ValueTypeNames.Float3Array).Set(Vt.Vec3fArray([(0, 0, 0), (1, 0, 0), (0, 1, 0.5)]))
+    prim.CreateAttribute("widths", Sdf.ValueTypeNames.DoubleArray).Set(Vt.DoubleArray([0.25, 2.0]))
+    prim.CreateAttribute("frame", Sdf.ValueTypeNames.Matrix4d).Set(Gf.Matrix4d(2.0))
+    prim.CreateAttribute("gain", Sdf.ValueTypeNames.Float).Set(1.5)
+    prim.CreateAttribute("count", Sdf.ValueTypeNames.Int).Set(3)
+    prim.CreateAttribute("on", Sdf.ValueTypeNames.Bool).Set(True)
+    prim.CreateAttribute("name", Sdf.ValueTypeNames.String).Set("ink")
+    prim.CreateRelationship("pair").SetTargets(["/Numbers"])
+    return stage, prim
+
+
+def test_keys_are_pinned_so_a_release_keeps_every_cache_valid():
+    """How ingredients and prim values become bytes is part of the cache's format: a change
+    there (a value hashed by its repr instead of its dtype, shape and bytes, a key of
+    another length) silently orphans every entry of every user's cache, and must come with
+    a FORMAT bump (provenance.py, which every node key holds) and new values here."""
+    stage, prim = _numbers_prim()
+    assert prim_digest(prim, 1.0) == "174aa77e29fbdfd3a6e26de7a3d957a580d2c0872b8a53e06ea2f257ea1418d4"
+    ingredients = {"type": "warp", "version": 2, "params": {"f": 2.5, "epsilon": 1e-4, "path": Path("/a/b")},
+                   "inputs": {"a": ["k:o"]}, "frame": None}
+    assert hash_ingredients(ingredients) == "9b1095199a6a41551138ea1f58c4afc4"
