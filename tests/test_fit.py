@@ -190,10 +190,12 @@ def test_bad_curves_are_refused_clearly():
         fit_trace([[0.0, 0.0], [1.0, np.nan], [2.0, 0.0]])
     with pytest.raises(FitError, match=r"\(N, 2\)"):
         fit_trace(np.zeros((5, 3)))
-    with pytest.raises(ValueError, match="max_error"):
-        fit_trace([[0.0, 0.0], [5.0, 0.0]], max_error=0)
+    for bad in (0, -1.0, float("nan")):
+        with pytest.raises(ValueError, match="max_error must be a positive number of pixels"):
+            fit_trace([[0.0, 0.0], [5.0, 0.0]], max_error=bad)
     # noise far above the bound cannot be met with few control points
     rng = np.random.default_rng(1)
     noisy = np.stack([np.arange(40.0), rng.normal(scale=20, size=40)], axis=1)
     with pytest.raises(FitError, match="cannot fit"):
         fit_points(noisy, max_error=0.5, max_control_points=8)
+

@@ -39,10 +39,10 @@ def _pixel_chain(points: np.ndarray) -> np.ndarray:
     return np.array(chain) + 0.5
 
 
-def _fender_with_spike(spike_at: int = 700, height: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A 1161-pixel open trace along the ellipse with an out-and-back spike of ``height`` px at
+def _fender_with_spike(spike_at: int = 700, height: int = 3, length: int = 1161) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A ``length``-pixel open trace along the ellipse with an out-and-back spike of ``height`` px at
     chain index ``spike_at``; returns (chain, the spike's tip, the clean chain)."""
-    clean = _pixel_chain(_ellipse(np.linspace(0.2, 2 * np.pi - 0.3, 40000)))[:1161 - 2 * height]
+    clean = _pixel_chain(_ellipse(np.linspace(0.2, 2 * np.pi - 0.3, 40000)))[:length - 2 * height]
     before, after = clean[spike_at - 1], clean[spike_at + 1]
     normal = np.array([after[1] - before[1], before[0] - after[0]])
     normal = np.round(normal / np.abs(normal).max())  # a pixel step across the line
@@ -159,3 +159,52 @@ def test_fit_node_failure_names_the_stroke_and_the_place(tmp_path: Path) -> None
     ctx = _Context(_traces_layer(tmp_path / "traces.usda", {"hair": scribble}), tmp_path)
     with pytest.raises(BadInput, match=r"cannot fit the trace of stroke 'hair': cannot fit a curve within 1 px.* near x=\d+"):
         FitNode().compute(ctx)
+
+
+def test_a_kink_leaves_out_one_knot_span_either_side_and_no_more() -> None:
+    """1160 points, the search's largest count 580: a knot span is 2 points, so the spike's
+    points beyond the bound and 2 points either side are left out (3 a side would be a
+    span and a half)."""
+    chain, tip, _ = _fender_with_spike(length=1160)  # an even count: exactly 2 points per knot span
+    assert len(chain) == 1160
+    (kink,) = fit_points(chain).kinks
+    assert kink.points == (701, 708)  # measured: 8 points, the spike's 4 beyond 1 px and 2 a side
+    assert np.linalg.norm(np.subtract(kink.where, tip)) < 1.5
+    # as many control points as points allowed: a knot span is 1 point, but at least 2 go either side
+    chain, _, _ = _fender_with_spike()
+    (kink,) = fit_points(chain, max_control_points=len(chain)).kinks
+    assert kink.points == (701, 709)  # measured (1 a side would leave out (702, 704) and (706, 708))
+
+
+def test_a_rough_stretch_over_a_tenth_of_the_line_fails_saying_where() -> None:
+    """A fifth of a clean line made rough (3 px noise): no local kink, the fit fails rather
+    than leave out so much, at a point of the rough stretch."""
+    clean = _pixel_chain(_ellipse(np.linspace(0.2, 2 * np.pi - 0.3, 40000)))
+    a, b = int(0.4 * len(clean)), int(0.6 * len(clean))
+    rough = clean.copy()
+    rough[a:b] += np.random.default_rng(2).normal(scale=3.0, size=(b - a, 2))
+    with pytest.raises(FitError, match=r"within 1 px: it stays up to \d+\.\d px away along more than 10% of them") as caught:
+        fit_points(rough)
+    x, y = caught.value.where
+    assert cKDTree(rough[a:b]).query((x, y))[0] < 1e-9  # measured 0: one of its points
+    assert f"e.g. near x={x:.0f}, y={y:.0f} (too rough to fit" in str(caught.value)
+
+
+def test_a_tall_narrow_spike_is_cut_back_over_several_rounds_and_the_rest_still_fits() -> None:
+    """A spike 36 px tall and 2 px wide: each round leaves out the points beyond the bound,
+    the refit then overshoots the cut's edges, and it takes four rounds (measured) before
+    the rest holds; one kink, at the spike's tip."""
+    clean = _pixel_chain(_ellipse(np.linspace(0.2, 2 * np.pi - 0.3, 40000)))[:1000]
+    at = 500
+    tangent = clean[at + 1] - clean[at - 1]
+    tangent /= np.linalg.norm(tangent)
+    normal = np.array([tangent[1], -tangent[0]])
+    k = np.linspace(0.0, 36.0, 72)[:, None]
+    tent = np.vstack([clean[at] + k / 36 * tangent + k * normal, clean[at] + (2 - k[::-1] / 36) * tangent + k[::-1] * normal])
+    chain = np.vstack([clean[:at], _pixel_chain(tent), clean[at + 3:]])
+    fit = fit_points(chain)
+    (kink,) = fit.kinks
+    assert np.linalg.norm(np.subtract(kink.where, clean[at] + tangent + 36 * normal)) < 1.5  # measured 0: the tip
+    first, last = kink.points
+    samples = bspline.evaluate(fit.ctrl, np.linspace(0, 1, 20000))
+    assert cKDTree(samples).query(chain[np.r_[0:first, last + 1:len(chain)]])[0].max() <= 1.0  # measured 0.67
