@@ -54,12 +54,12 @@ class AutoStroke:
     mean_shift: float
 
 
-def _resample(xy: np.ndarray, spacing: float, closed: bool) -> np.ndarray:
+def _resample(xy: np.ndarray, spacing: float, closed: bool, *, count: int | None = None) -> np.ndarray:
     """Points every ~``spacing`` px of arc length along a polyline (its ends kept; a closed
-    one's closing point not repeated)."""
+    one's closing point not repeated), or ``count`` segments' worth evenly spaced."""
     loop = np.concatenate([xy, xy[:1]]) if closed else xy
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(loop, axis=0), axis=1))])
-    n = max(int(round(s[-1] / spacing)), 3 if closed else 1)
+    n = count if count is not None else max(int(round(s[-1] / spacing)), 3 if closed else 1)
     at = np.linspace(0.0, s[-1], n + 1)[:-1] if closed else np.linspace(0.0, s[-1], n + 1)
     return np.stack([np.interp(at, s, loop[:, 0]), np.interp(at, s, loop[:, 1])], axis=1)
 
@@ -82,50 +82,72 @@ def _longest_run(flags: np.ndarray, circular: bool) -> tuple[int, int] | None:
     return (best[1] + start) % len(flags), best[0]
 
 
+def marker_polyline(marker: MarkerCurve) -> np.ndarray:
+    """A model marker's image curve, densely sampled (32 points per control point)."""
+    return marker.evaluate(np.linspace(0.0, 1.0, 32 * marker.n_control, endpoint=not marker.closed))
+
+
 def auto_stroke(coverage: np.ndarray, marker: MarkerCurve, *, cost: np.ndarray | None = None,
                 spacing: float = STROKE_SPACING, reach: tuple[float, ...] = REACH, snap_radius: float = 10.0,
                 band_radius: float = 12.0, **trace_options) -> AutoStroke | None:
     """Snap a model marker's image curve onto the ink (§4.4) and keep where ink was found.
 
     The marker's curve, sampled every ``spacing`` px, is the rough stroke for
-    :func:`~celtex.nodes.trace.trace_stroke` (``trace_options`` go to it). Of the trace,
-    the longest run of snapped points is kept (the whole loop when a closed marker found ink
-    all round); it is resampled every ``spacing`` px as the stroke. ``found`` is the share of
-    the rough stroke's (evenly spaced) segments that snapped onto ink inside the image;
-    ``mean_shift`` the mean distance of the kept trace from
-    the marker's curve. None when no ink was found at all.
+    :func:`snap_stroke` (the other options go to it). Of the trace, the longest run of
+    snapped points is kept (the whole loop when a closed marker found ink all round).
+    """
+    dense = marker_polyline(marker)
+    return snap_stroke(coverage, _resample(dense, spacing, marker.closed), marker.closed, dense, cost=cost,
+                       spacing=spacing, reach=reach, snap_radius=snap_radius, band_radius=band_radius,
+                       **trace_options)
+
+
+def snap_stroke(coverage: np.ndarray, rough: np.ndarray, closed: bool, guide: np.ndarray, *,
+                cost: np.ndarray | None = None, spacing: float = STROKE_SPACING, reach: tuple[float, ...] = REACH,
+                snap_radius: float = 10.0, band_radius: float = 12.0, keep_gaps: bool = False,
+                **trace_options) -> AutoStroke | None:
+    """Snap a tool-made rough stroke (evenly spaced points) onto the ink with
+    :func:`~celtex.nodes.trace.trace_stroke` (``trace_options`` go to it) and keep where ink
+    was found: the longest run of snapped points, or with ``keep_gaps`` everything from the
+    first snapped point to the last (a closed stroke traced all round: all of it), the gaps
+    between kept as drawn as the trace keeps them. It is resampled every ``spacing`` px.
+    ``found`` is the share of the rough stroke's segments that snapped onto ink inside the
+    image; ``mean_shift`` the mean distance of the kept trace from ``guide`` (a dense
+    polyline: the model marker's curve, or the rough stroke). None when no ink was found.
 
     The trace is tried with ``snap_radius`` times each factor of ``reach`` in turn (the band
     kept as much wider), until ink is found all along; else the best try is kept.
     """
-    dense = marker.evaluate(np.linspace(0.0, 1.0, 32 * marker.n_control, endpoint=not marker.closed))
-    rough = _resample(dense, spacing, marker.closed)
     best = None
     for factor in reach:
-        guess = _snap(coverage, marker, dense, rough, spacing, cost=cost, snap_radius=snap_radius * factor,
+        guess = _snap(coverage, rough, closed, guide, spacing, keep_gaps, cost=cost, snap_radius=snap_radius * factor,
                       band_radius=band_radius + snap_radius * (factor - 1.0), **trace_options)
         if guess is not None and (best is None or guess.found > best.found):
             best = guess
-        if best is not None and best.found == 1.0 and best.closed == marker.closed:
+        if best is not None and best.found == 1.0 and best.closed == closed:
             break
     return best
 
 
-def _snap(coverage, marker, dense, rough, spacing, **trace_options) -> AutoStroke | None:
-    result = trace_stroke(coverage, rough, closed=marker.closed, **trace_options)
+def _snap(coverage, rough, closed, guide, spacing, keep_gaps, **trace_options) -> AutoStroke | None:
+    result = trace_stroke(coverage, rough, closed=closed, **trace_options)
     chain, snapped = result.chain, result.snapped
     # the rough stroke's points are evenly spaced, so its segments measure the curve's length
-    count = len(rough) if marker.closed else len(rough) - 1
+    count = len(rough) if closed else len(rough) - 1
     lost = len(result.unsnapped_segments) + sum(b - a for a, b in (*result.outside, *result.dropped))
     found = max(0.0, 1.0 - lost / count)
-    run = _longest_run(snapped, result.closed)
+    if keep_gaps and snapped.any():
+        on = np.flatnonzero(snapped)
+        run = (0, len(chain)) if result.closed else (int(on[0]), int(on[-1] - on[0] + 1))
+    else:
+        run = _longest_run(snapped, result.closed)
     if run is None or run[1] < 2:
         return None
     start, length = run
-    closed = result.closed and length == len(chain)
-    kept = chain if closed else np.roll(chain, -start, axis=0)[:length]
-    mean_shift = float(cKDTree(dense).query(kept)[0].mean())
-    return AutoStroke(_resample(kept, spacing, closed), closed, found, mean_shift)
+    kept_closed = result.closed and length == len(chain)
+    kept = chain if kept_closed else np.roll(chain, -start, axis=0)[:length]
+    mean_shift = float(cKDTree(guide).query(kept)[0].mean())
+    return AutoStroke(_resample(kept, spacing, kept_closed), kept_closed, found, mean_shift)
 
 
 # ------------------------------------------------------------------------------ the shot
@@ -223,6 +245,9 @@ def auto_markers(shot, cache, frames: list[int], *, select=DEFAULT_SELECT, repla
                 hand = _hand_pairs(stage, w.pairs, selector, frame, name)
                 hand += [p for p in (stage.GetPrimAtPath(stroke_path), stage.GetPrimAtPath(pair_path))
                          if p and ml.origin_of(p) != ml.AUTO_ORIGIN]
+                made = stage.GetPrimAtPath(stroke_path)
+                if made and made not in hand and ml.frame_origin(made, frame)[0] == ml.HAND:
+                    hand.append(made)  # auto's stroke, edited by hand on this frame since
                 if hand and not replace:
                     say(f"{head}: skipped, authored by hand ({', '.join(str(p.GetPath()) for p in hand)}); "
                         "--replace to replace it")
@@ -259,6 +284,7 @@ def auto_markers(shot, cache, frames: list[int], *, select=DEFAULT_SELECT, repla
                 ml.set_stroke_points(stroke, frame, guess.xy)
                 ml.mark_auto(stroke.GetPrim(), frame, confidence=guess.found, mean_shift=guess.mean_shift,
                              frames=all_frames)
+                ml.mark_written(stroke, frame, all_frames)
                 pair = stage.GetPrimAtPath(pair_path)
                 if fresh or not pair:
                     pair = ml.define_pair(stage, pair_path, drawing=stroke_path, model=selector)

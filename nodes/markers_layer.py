@@ -14,8 +14,11 @@ schemas/files/warp.md):
   :func:`select_model_marker`);
 * **auto marks** — what ``celtex markers auto`` made says so (``celtex:origin = "auto"``,
   with its per-frame confidence; :func:`mark_auto`, :func:`origin_of`), pairs are switched
-  per frame (:func:`set_pair_active`), and the markers layer is saved atomically beside a
-  backup (:func:`open_markers_file`, :func:`save_markers_file`);
+  per frame (:func:`set_pair_active`, :func:`set_pair_model`), and the markers layer is saved
+  atomically beside a backup (:func:`open_markers_file`, :func:`save_markers_file`);
+* **keys and carried frames** — per stroke and frame, what a tool wrote there and from which
+  key frame ``celtex markers carry`` carried it (:func:`mark_written`), so that points a person
+  drew or edited are told from a tool's (:func:`frame_origin`, :func:`make_key`);
 * **traces** — the trace stage's strokes snapped onto the ink, one linear ``BasisCurves``
   per stroke under ``/Traces`` (:func:`new_trace_layer`, :func:`write_trace`,
   :func:`read_traces`, :func:`read_unsnapped_segments`);
@@ -593,6 +596,15 @@ def mark_auto(prim, frame: float | None = None, *, confidence: float | None = No
     from pxr import Sdf
 
     prim.CreateAttribute(ORIGIN_ATTR, Sdf.ValueTypeNames.String).Set(AUTO_ORIGIN)
+    record_confidence(prim, frame, confidence=confidence, mean_shift=mean_shift, frames=frames)
+
+
+def record_confidence(prim, frame: float | None, *, confidence: float | None = None,
+                      mean_shift: float | None = None, frames: Sequence[int] = ()) -> None:
+    """Record on a tool-made stroke's frame the share of its guide (the model marker's curve,
+    or the carried stroke) that found ink and the mean distance (px) the snap moved it."""
+    from pxr import Sdf
+
     for name, value in ((CONFIDENCE_ATTR, confidence), (MEAN_SHIFT_ATTR, mean_shift)):
         if value is not None:
             attr = prim.CreateAttribute(name, Sdf.ValueTypeNames.Float)
@@ -608,6 +620,95 @@ def read_auto_marks(prim, frame: float) -> tuple[float | None, float | None]:
         attr = prim.GetAttribute(name)
         out.append(float(attr.Get(Usd.TimeCode(frame))) if attr and attr.HasAuthoredValue() else None)
     return out[0], out[1]
+
+
+# --------------------------------------------------------------- keys and carried frames
+
+#: On a stroke, per frame: the key frame its points there were carried from by ``celtex
+#: markers carry``; the frame itself where they were not carried.
+CARRIED_FROM_ATTR = "celtex:carriedFrom"
+#: On a stroke, per frame: a digest of the points as a tool (``auto``, ``carry``) wrote them
+#: there; ``""`` where a person did. Points that no longer match it were edited by hand.
+WRITTEN_ATTR = "celtex:writtenDigest"
+#: What made a stroke's points on a frame (:func:`frame_origin`).
+HAND, AUTO, CARRIED = "hand", "auto", "carried"
+
+
+def points_digest(xy) -> str:
+    """A short digest of a stroke's points as stored (float32 x, y)."""
+    import hashlib
+
+    data = np.ascontiguousarray(np.asarray(xy, dtype=np.float32).reshape(-1, 2))
+    return hashlib.sha1(data.tobytes()).hexdigest()[:16]
+
+
+def _stored_points(prim, frame: float) -> np.ndarray:
+    from pxr import Usd, UsdGeom
+
+    points = UsdGeom.BasisCurves(prim).GetPointsAttr().Get(Usd.TimeCode(frame))
+    return np.asarray(points if points is not None else [], dtype=np.float32).reshape(-1, 3)[:, :2]
+
+
+def mark_written(stroke, frame: int, frames: Sequence[int], *, carried_from: int | None = None) -> None:
+    """Record that a tool wrote the stroke's points on ``frame`` (set them first with
+    :func:`set_stroke_points`): carried from key frame ``carried_from``, or made there (auto).
+
+    Both attributes get a sample on every frame of ``frames`` the first time: ``carriedFrom``
+    the frame itself, the digest that of the points already there on a stroke ``auto`` made
+    before digests were kept (tool-made), else ``""`` (a person's)."""
+    from pxr import Sdf
+
+    prim = stroke.GetPrim()
+    came = prim.GetAttribute(CARRIED_FROM_ATTR) or prim.CreateAttribute(CARRIED_FROM_ATTR, Sdf.ValueTypeNames.Int)
+    digest = prim.GetAttribute(WRITTEN_ATTR) or prim.CreateAttribute(WRITTEN_ATTR, Sdf.ValueTypeNames.String)
+    if came.GetNumTimeSamples() == 0:
+        for f in frames:
+            came.Set(int(f), float(f))
+    if digest.GetNumTimeSamples() == 0:
+        tool_made = origin_of(prim) == AUTO_ORIGIN
+        for f in frames:
+            xy = _stored_points(prim, f)
+            digest.Set(points_digest(xy) if tool_made and len(xy) else "", float(f))
+    came.Set(int(frame if carried_from is None else carried_from), float(frame))
+    digest.Set(points_digest(_stored_points(prim, frame)), float(frame))
+
+
+def frame_origin(stroke_prim, frame: int) -> tuple[str | None, int | None]:
+    """What made a stroke's points on a frame, and the key frame they came from:
+    (:data:`CARRIED`, K) carried from key frame K and untouched since; (:data:`AUTO`, frame)
+    written there by ``auto`` and untouched since; (:data:`HAND`, frame) a person's, or a
+    tool's points edited by hand since (the frame is a key now); (None, None) no points there."""
+    from pxr import Usd
+
+    xy = _stored_points(stroke_prim, frame)
+    if len(xy) == 0:
+        return None, None
+    digest = stroke_prim.GetAttribute(WRITTEN_ATTR)
+    if not digest or digest.GetNumTimeSamples() == 0:  # no digests kept: the prim's origin says
+        return (AUTO if origin_of(stroke_prim) == AUTO_ORIGIN else HAND), frame
+    if digest.Get(Usd.TimeCode(frame)) != points_digest(xy):
+        return HAND, frame
+    came = stroke_prim.GetAttribute(CARRIED_FROM_ATTR)
+    key = int(came.Get(Usd.TimeCode(frame))) if came and came.HasValue() else frame
+    return (AUTO, frame) if key == frame else (CARRIED, key)
+
+
+def make_key(stroke, frame: int) -> None:
+    """Record the stroke's points on ``frame`` as a person's (a key), e.g. once edited by hand."""
+    prim = stroke.GetPrim()
+    for name, value in ((CARRIED_FROM_ATTR, int(frame)), (WRITTEN_ATTR, "")):
+        attr = prim.GetAttribute(name)
+        if attr and attr.GetNumTimeSamples():
+            attr.Set(value, float(frame))
+
+
+def set_pair_model(pair, frame: float, selector: str, frames: Sequence[int]) -> None:
+    """Name the model marker a pair pairs on one frame (``celtex:model``), keeping the other
+    ``frames``' (a constant selector becomes time-sampled only when the frame's differs)."""
+    attr = pair.GetAttribute("celtex:model")
+    if attr.GetNumTimeSamples() == 0 and attr.Get() == selector:
+        return
+    _set_on_frame(attr, frame, selector, frames, selector)
 
 
 def open_markers_file(path: Path):
