@@ -1,6 +1,7 @@
 """celtex.nodes' subcommands of ``celtex``, added through the ``celtex.commands`` entry point
-(graph/cli.py): ``celtex markers list|preview`` (:mod:`celtex.nodes.markers_view`) and
-``celtex markers auto`` (:mod:`celtex.nodes.markers_auto`).
+(graph/cli.py): ``celtex markers list|preview`` (:mod:`celtex.nodes.markers_view`),
+``celtex markers auto`` (:mod:`celtex.nodes.markers_auto`) and ``celtex markers carry``
+(:mod:`celtex.nodes.markers_carry`).
 
 Kept light: building the parser imports no stage; a command imports what it runs.
 """
@@ -20,11 +21,11 @@ def _lazy(name: str, module: str = "markers_view"):
 
 
 def add_commands(subparsers) -> None:
-    """The ``celtex.commands`` entry point: adds ``celtex markers list|preview|auto``."""
+    """The ``celtex.commands`` entry point: adds ``celtex markers list|preview|auto|carry``."""
     from celtex.graph.cli import add_shot_arguments
 
     markers = subparsers.add_parser("markers", help="see a frame's model markers, strokes, traces and pairs; "
-                                                    "guess strokes and pairs from the model")
+                                                    "guess strokes and pairs from the model; carry a key frame's to the others")
     sub = markers.add_subparsers(dest="markers_command", required=True)
     for name, help_text, func in (
             ("list", "print the frame's model markers (selector, kind, shape, length, box), strokes and pairs", "cmd_list"),
@@ -52,3 +53,20 @@ def add_commands(subparsers) -> None:
                    help="skip a pair whose curve found ink along less than this share of it (default 0.5)")
     p.add_argument("--warp", metavar="NODE", help="only this warp node's markers (default: every warp's)")
     p.set_defaults(func=_lazy("cmd_auto", "markers_auto"))
+    p = add_shot_arguments(sub.add_parser(
+        "carry", help="carry a key frame's strokes and pairs to other frames by the model markers' motion",
+        description="Each stroke of key frame K that a pair names with a model marker is moved to each frame of "
+                    "--to by that marker's motion (the marker found again on the frame by where it lies on the "
+                    "surface; each stroke point keeps its offset from the marker's curve), snapped onto the "
+                    "frame's ink (the trace stage) and written into the same stroke with "
+                    "celtex:carriedFrom = K; its pair is switched on there and names the frame's marker. A frame "
+                    "whose points a person drew, or edited since a tool wrote them, is a key and is never "
+                    "overwritten unless --replace. The file is saved atomically, the previous one kept as "
+                    "markers.usda.bak."))
+    p.add_argument("--from", dest="key", type=int, required=True, metavar="K", help="the key frame to carry from")
+    p.add_argument("--to", help="frames to carry to, e.g. 2-12 or 2,3,5-8 (default: all but K)")
+    p.add_argument("--replace", action="store_true", help="overwrite strokes drawn or edited by hand on those frames")
+    p.add_argument("--min-found", type=float, default=0.5,
+                   help="leave a frame out where the carried stroke found ink along less than this share (default 0.5)")
+    p.add_argument("--warp", metavar="NODE", help="only this warp node's markers (default: every warp's)")
+    p.set_defaults(func=_lazy("cmd_carry", "markers_carry"))

@@ -1,0 +1,310 @@
+"""Strokes carried from a key frame to the others: ``celtex markers carry`` (paper §10's
+"frame-to-frame coherence").
+
+The paper's artists drew every stroke on every frame (§7). Between neighbouring frames the
+drawing moves much as the model does, so a key frame's strokes, moved by the motion of the
+model markers they are paired with, land near the ink of another frame, and the trace stage
+snaps them on (§4.4). Per stroke and frame:
+
+1. **which model marker** — the pair's model marker on the key frame K is found again on frame
+   F as the marker of the same label that lies nearest it on the surface, in st
+   (:func:`corresponding_marker`): selectors count markers by length, which changes from frame
+   to frame, but a border or a silhouette keeps to its part of the model;
+2. **the marker's motion** — both curves are sampled evenly by arc length and matched sample to
+   sample (:func:`match_samples`: the direction and, closed, the starting point that bring the
+   two shapes, centred, closest: a least-squares fit over every cyclic shift, by FFT);
+3. **the stroke's points** (:func:`carry_points`) — each point is put at its nearest sample of
+   K's marker, plus its offset from it in the curve's own frame (along the tangent, along the
+   normal), and goes to the matched sample of F's marker plus the same offset in F's frame: a
+   stroke drawn 3 px outside the model's silhouette stays 3 px outside it, and one reaching
+   past a border's end reaches past it as far;
+4. **snapped** onto F's ink by the trace stage (:func:`~celtex.nodes.markers_auto.snap_stroke`,
+   the trace node's options on F, widening its reach as ``auto`` does), kept from the first
+   stretch on ink to the last (the unsnapped ends of an open stroke are the feature hidden or
+   undrawn there; gaps between are a broken line, kept as drawn, as the trace keeps them).
+
+The carried stroke is written on F into the same stroke prim, its pair switched on there and
+naming F's marker, with the frame's provenance (``markers_layer.mark_written``: carried from K,
+a digest of the points written). A frame whose points a person drew, or edited since a tool
+wrote them, is a key and is never overwritten (unless ``--replace``); a frame without a key
+holds points derived from its key, and carrying again re-derives them. :func:`cmd_carry` is the
+command (added by :mod:`celtex.nodes.commands`).
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from celtex.graph.errors import BadInput
+from celtex.nodes import markers_layer as ml
+from celtex.nodes.curves import MarkerCurve
+from celtex.nodes.imageio import read_image
+from celtex.nodes.markers_auto import (MIN_FOUND, STROKE_SPACING, _markers_file, _resample, _warps, marker_polyline,
+                                       snap_stroke)
+from celtex.nodes.trace import _stroke_preference, scissors_cost
+
+#: Spacing (px) of the samples along a model marker that carry a stroke's points: the
+#: nearest sample is at most a quarter pixel from a point's true nearest point on the curve.
+SAMPLE_SPACING = 0.5
+#: The rough strokes tried on a frame, as the share of the key's offsets from the model
+#: marker kept across the curve: all of it (the drawing deviates from the model as on the key),
+#: none (laid on the frame's marker, as ``auto`` does). The one that snaps onto more ink is
+#: kept (ties: the one the snap moved least). On the ball shot, carried from the squash of
+#: frame 1, the offsets alone left 9-12 % of the stretched frames' outline off the ink, 25 px
+#: out; laid on the marker, all of it found ink.
+CANDIDATES = (1.0, 0.0)
+#: A model marker on frame F is K's only if it lies this near it on the surface (mean st
+#: distance from K's curve to F's): a tenth of the texture. Measured on the carpet shot:
+#: the marker found is 0.000-0.02 from K's, the next best of the label 0.15 or more.
+MAX_ST_DISTANCE = 0.1
+
+
+def _unit_circle_st(st: np.ndarray, periodic: tuple[bool, bool]) -> np.ndarray:
+    """st with each periodic direction put on a circle of circumference 1, so that distances
+    wrap round (0.99 is 0.02 from 0.01)."""
+    columns = []
+    for j, wraps in enumerate(periodic):
+        if wraps:
+            angle = 2.0 * np.pi * st[:, j]
+            columns += [np.cos(angle) / (2.0 * np.pi), np.sin(angle) / (2.0 * np.pi)]
+        else:
+            columns.append(st[:, j])
+    return np.stack(columns, axis=1)
+
+
+def st_distance(a: MarkerCurve, b: MarkerCurve, periodic: tuple[bool, bool] = (False, False), n: int = 128) -> float:
+    """Mean distance in st from ``n`` points along marker ``a`` to the nearest of ``b``'s."""
+    t = np.linspace(0.0, 1.0, n, endpoint=not a.closed)
+    tb = np.linspace(0.0, 1.0, 4 * n, endpoint=not b.closed)
+    sa, sb = _unit_circle_st(a.evaluate_st(t), periodic), _unit_circle_st(b.evaluate_st(tb), periodic)
+    return float(cKDTree(sb).query(sa)[0].mean())
+
+
+def corresponding_marker(marker: MarkerCurve, markers: list[MarkerCurve], periodic: tuple[bool, bool] = (False, False),
+                         *, max_distance: float = MAX_ST_DISTANCE) -> tuple[str, MarkerCurve, float] | None:
+    """The marker of ``markers`` (another frame's) that is ``marker``: of the same label and
+    shape (open, closed), the nearest on the surface (:func:`st_distance`), if within
+    ``max_distance``; with its selector on that frame and its distance. None when none is."""
+    options = [(st_distance(marker, m, periodic), selector, m) for selector, m in ml.model_selectors(markers)
+               if m.label == marker.label and m.closed == marker.closed]
+    if not options:
+        return None
+    distance, selector, found = min(options, key=lambda o: o[0])
+    return (selector, found, distance) if distance <= max_distance else None
+
+
+def match_samples(before: np.ndarray, after: np.ndarray, closed: bool) -> np.ndarray:
+    """For curves sampled evenly by arc length at the same count n, the index into ``after``
+    of each sample of ``before``: ``after`` read forwards or backwards and, when closed,
+    from whichever start brings the two shapes, each centred on its mean, closest in the
+    least-squares sense (all n cyclic shifts at once: a cross-correlation by FFT)."""
+    n = len(before)
+    a, b = before - before.mean(axis=0), after - after.mean(axis=0)
+    idx = np.arange(n)
+    best, order = np.inf, idx
+    for direction in (1, -1):
+        if closed:
+            flipped = b[(direction * idx) % n]  # flipped[i] = b[direction * i]
+            # correlation c(s) = sum_i a_i . flipped_{i+s}
+            c = np.real(np.fft.ifft(np.conj(np.fft.fft(a, axis=0)) * np.fft.fft(flipped, axis=0), axis=0)).sum(axis=1)
+            shift = int(np.argmax(c))
+            candidate = (direction * (idx + shift)) % n
+        else:
+            candidate = idx if direction == 1 else idx[::-1]
+        cost = float(np.sum((b[candidate] - a) ** 2))
+        if cost < best:
+            best, order = cost, candidate
+    return order
+
+
+def _frames(xy: np.ndarray, closed: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangents and normals (the tangent turned +90°) at each sample of a polyline."""
+    if closed:
+        d = np.roll(xy, -1, axis=0) - np.roll(xy, 1, axis=0)
+    else:
+        d = np.gradient(xy, axis=0)
+    tangent = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    return tangent, np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+
+
+def carry_points(points: np.ndarray, before: np.ndarray, after: np.ndarray, closed: bool, *,
+                 across: float = 1.0, spacing: float = SAMPLE_SPACING) -> np.ndarray:
+    """Move a stroke's points (M, 2) drawn against a model marker's curve ``before`` (a dense
+    polyline on the key frame) to where the same marker's curve ``after`` (on another frame)
+    puts them: each point's nearest place on ``before`` maps to the matched place on
+    ``after`` (:func:`match_samples`), its offset from there kept in the curve's own tangent
+    and normal directions; the normal part scaled by ``across`` (0: laid on the curve)."""
+    length = float(np.linalg.norm(np.diff(np.concatenate([before, before[:1]]) if closed else before, axis=0),
+                                  axis=1).sum())
+    count = max(int(np.ceil(length / spacing)), 16)
+    a, b = _resample(before, spacing, closed, count=count), _resample(after, spacing, closed, count=count)
+    b = b[match_samples(a, b, closed)]
+    (ta, na), (tb, nb) = _frames(a, closed), _frames(b, closed)
+    k = cKDTree(a).query(points)[1]
+    offset = points - a[k]
+    along, normal = np.einsum("ij,ij->i", offset, ta[k]), np.einsum("ij,ij->i", offset, na[k])
+    return b[k] + along[:, None] * tb[k] + across * normal[:, None] * nb[k]
+
+
+# ------------------------------------------------------------------------------ the shot
+
+@dataclass
+class _Carried:
+    """One stroke of the key frame to carry: its prim, points, shape and the pairs naming it
+    there (with the model marker each names on the key frame)."""
+
+    name: str
+    path: str
+    xy: np.ndarray
+    closed: bool
+    pairs: list[tuple[ml.PairSpec, MarkerCurve]]
+
+
+def _key_strokes(stage, w, key: int, markers: list[MarkerCurve], path: Path, say) -> list[_Carried]:
+    """The strokes of warp ``w`` on the key frame that carry can move: drawn or made there (not
+    carried there themselves), paired with a detected model marker."""
+    strokes = ml.read_strokes(stage, w.strokes, key) if stage.GetPrimAtPath(w.strokes) else {}
+    pairs = ml.read_pairs(stage, w.pairs, key) if stage.GetPrimAtPath(w.pairs) else []
+    out = []
+    for name, (xy, closed) in strokes.items():
+        stroke_path = f"{w.strokes}/{name}"
+        origin, came = ml.frame_origin(stage.GetPrimAtPath(stroke_path), key)
+        if origin == ml.CARRIED:
+            say(f"frame {key}: stroke {stroke_path}: carried there from frame {came}, not a key; carry from "
+                f"frame {came}, or edit it on frame {key} to make it one")
+            continue
+        named = [p for p in pairs if p.drawing_path == stroke_path and not p.model.startswith(ml.ST_PREFIX)]
+        if not named:
+            say(f"frame {key}: stroke {stroke_path}: no pair names it with a model marker there; "
+                "nothing says how it moves, not carried")
+            continue
+        try:
+            out.append(_Carried(name, stroke_path, xy, closed,
+                                [(p, ml.select_model_marker(markers, p.model, key)) for p in named]))
+        except BadInput as exc:
+            raise BadInput(f"frame {key}: stroke {stroke_path}: {exc}", file=str(path)) from None
+    return out
+
+
+def carry_markers(shot, cache, key: int, frames: list[int], *, replace: bool = False, warp: str | None = None,
+                  min_found: float = MIN_FOUND, say=print) -> Path:
+    """Carry the strokes and pairs of key frame ``key`` to ``frames`` and save them in the
+    shot's markers layer; ``say`` gets a line per frame and stroke. Returns the file.
+
+    A BadInput (naming the frame and the file, the layer untouched) when the key frame has
+    no stroke to carry."""
+    from celtex.graph.evaluate import pull
+
+    warps = _warps(shot, warp)
+    path = _markers_file(shot, [w.pairs for w in warps] + [w.strokes for w in warps])
+    all_frames = list(shot.frames)
+    if key not in all_frames:
+        raise BadInput(f"--from {key}: no frame {key} in the shot (frames {all_frames[0]}-{all_frames[-1]})",
+                       file=str(path))
+    stage, stamp = ml.open_markers_file(path)
+    entries, _ = pull(shot, key, cache, [w.model_node for w in warps])
+    at_key = {w.name: ml.read_marker_layer(entries[w.model_node].files["markers"])[0] for w in warps}
+    carried = {w.name: _key_strokes(stage, w, key, at_key[w.name], path, say) for w in warps}
+    if not any(carried.values()):
+        scopes = ", ".join(dict.fromkeys(w.strokes for w in warps))
+        raise BadInput(f"--from {key}: frame {key} has no key stroke with a pair to carry under {scopes}; draw "
+                       f"strokes and pairs there first (or run celtex markers auto --frames {key})", file=str(path))
+    for frame in (f for f in frames if f != key):
+        entries, _ = pull(shot, frame, cache,
+                          list(dict.fromkeys(n for w in warps for n in (w.model_node, w.ink_node))))
+        for w in warps:
+            if not carried[w.name]:
+                continue
+            coverage = read_image(entries[w.ink_node].files["ink"]).channel("A")
+            cost = scissors_cost(coverage)
+            markers, periodic = ml.read_marker_layer(entries[w.model_node].files["markers"])
+            trace = shot.nodes[w.trace_node]
+            options = {p: shot.param_value(trace, trace.type.param(p), frame) for p in ("band_radius", "snap_radius")}
+            for item in carried[w.name]:
+                _carry_one(stage, item, key, frame, all_frames, coverage, cost, markers, periodic,
+                           prefer=_stroke_preference(stage, item.path, shot.param_value(trace, trace.type.param("prefer"),
+                                                                                         frame)),
+                           replace=replace, min_found=min_found, say=say, **options)
+    backup = ml.save_markers_file(stage, path, stamp)
+    say(f"saved {path} (the previous file is {backup.name})")
+    return path
+
+
+def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage, cost, markers, periodic, *,
+               replace: bool, min_found: float, say, **trace_options) -> None:
+    """Carry one key stroke and its pairs to one frame (see the module's steps)."""
+    from pxr import UsdGeom
+
+    stroke = UsdGeom.BasisCurves.Get(stage, item.path)
+    head = f"frame {frame}: stroke {item.path}"
+    origin, came = ml.frame_origin(stroke.GetPrim(), frame)
+    if origin == ml.HAND and not replace:
+        ml.make_key(stroke, frame)
+        say(f"{head}: drawn or edited by hand there (a key); kept, --replace to overwrite it")
+        return
+    (spec, marker), *_ = item.pairs
+    found = corresponding_marker(marker, markers, periodic)
+    guess, why = None, f"no model marker like {spec.model} of frame {key} ({marker.label}) on this frame"
+    if found is not None:
+        selector, there, _ = found
+        guess = None
+        for across in CANDIDATES:
+            rough = carry_points(item.xy, marker_polyline(marker), marker_polyline(there), marker.closed, across=across)
+            rough = _resample(rough, STROKE_SPACING, item.closed)
+            snapped = snap_stroke(coverage, rough, item.closed, rough, cost=cost, keep_gaps=True, **trace_options)
+            if snapped is not None and (guess is None or (snapped.found, -snapped.mean_shift) > (guess.found, -guess.mean_shift)):
+                guess = snapped
+        why = "no ink found along it"
+        if guess is not None and guess.found < min_found:
+            guess, why = None, f"ink found along {guess.found:.0%} of it, below {min_found:.0%}"
+        elif guess is not None and guess.closed != item.closed:
+            guess, why = None, "the closed stroke came out open (cut by the image's edge)"
+    if guess is None:
+        if origin is not None:  # an earlier carry's (or auto's) points there: gone now
+            ml.set_stroke_points(stroke, frame, [])
+            for pair_spec, _ in item.pairs:
+                ml.set_pair_active(stage.GetPrimAtPath(pair_spec.path), frame, False, all_frames)
+        say(f"{head}: not carried from frame {key}: {why}")
+        return
+    ml.set_stroke_points(stroke, frame, guess.xy)
+    ml.mark_written(stroke, frame, all_frames, carried_from=key)
+    ml.record_confidence(stroke.GetPrim(), frame, confidence=guess.found, mean_shift=guess.mean_shift,
+                         frames=all_frames)
+    names = []
+    for pair_spec, pair_marker in item.pairs:
+        match = corresponding_marker(pair_marker, markers, periodic)
+        pair = stage.GetPrimAtPath(pair_spec.path)
+        if match is None:
+            ml.set_pair_active(pair, frame, False, all_frames)
+            continue
+        ml.set_pair_model(pair, frame, match[0], all_frames)
+        ml.set_pair_active(pair, frame, True, all_frames)
+        names.append(f"{pair_spec.path} ({match[0]})")
+    say(f"{head}: carried from frame {key} ({len(guess.xy)} points, {guess.found:.0%} on ink, snapped "
+        f"{guess.mean_shift:.1f} px on average), pair {', '.join(names)}")
+
+
+def cmd_carry(args) -> int:
+    """``celtex markers carry SHOT --from K [--to R] [--replace] [--min-found F] [--warp NODE]``."""
+    from celtex.graph.cache import Cache
+    from celtex.graph.frames import FrameSpecError, select_frames
+    from celtex.graph.shot import ShotError, load_shot
+
+    try:
+        shot = load_shot(args.shot, cache_dir=args.cache, node_checks=False)
+        frames = select_frames(args.to, shot.frames[0], shot.frames[-1])
+        carry_markers(shot, Cache(shot.cache_dir), args.key, frames, replace=args.replace, warp=args.warp,
+                      min_found=args.min_found)
+    except BadInput as exc:
+        where = f" ({exc.file})" if exc.file else ""
+        print(f"celtex markers carry: {exc}{where}", file=sys.stderr)
+        return 2
+    except (OSError, ShotError, FrameSpecError) as exc:
+        print(f"celtex markers carry: {exc}", file=sys.stderr)
+        return 2
+    return 0
