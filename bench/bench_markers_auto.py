@@ -1,0 +1,203 @@
+"""Markers rebuilt by celtex alone: ``celtex markers auto`` (and ``carry``) on the sample
+shots with their strokes and pairs removed (issue 12, "what must be measured").
+
+For each shot, a copy with every stroke and pair of its ``markers.usda`` removed gets its
+markers back two ways:
+
+- ``auto``: ``celtex markers auto`` on every frame;
+- ``auto+carry``: ``auto`` on the shot's key frames only, every other frame carried
+  (``celtex markers carry``) from its nearest key (the earlier on a tie);
+
+then its layer is rendered through the graph, and per frame it prints:
+
+- ``edge mean`` / ``edge p95``: the distance (px) from the render's alpha = 0.5 contour to
+  the designed outline (the shot's ``make_shot.py``: the ball's outline, every ink line of the
+  carpet, the fish's body outline);
+- ``touch``: the strokes a user still has to touch on the frame: a pair whose stroke leaves
+  the render's edge along it (the contour points nearest that stroke, within 3 px) more than
+  1 px mean off the designed outline, or, where no contour runs along it (a line inside the
+  layer), whose stroke itself lies more than 1 px mean off the designed ink; plus each
+  chosen model marker of the frame that ``auto`` could not pair (too little ink along it) or
+  that ``carry`` could not carry to. ``off`` and ``unpaired`` split it. The goal: 0 on the
+  ball, at most 1 on the carpet.
+
+The selections are what a user picks from ``celtex markers list``: the ball's and the fish
+body's outline (``silhouette:0``); on the carpet the two longest silhouettes, the two longest
+pieces of each side border, the front and back borders. Keys: the ball's and the fish's
+first frame, the carpet's design keys (1, 4, 7, 10, 12).
+
+Run: ``.venv/bin/python bench/bench_markers_auto.py [--shots ball,carpet,fish]
+[--ways auto,auto+carry]`` (a few minutes a shot). Figures are printed, never asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+from sample_shots import alpha_edge, copy_sample_shot, load_design  # noqa: E402
+
+#: A contour point belongs to the stroke nearest it if within this distance (px).
+ALONG = 3.0
+#: A stroke is off if its stretch of the contour lies farther than this (px, mean) from the design.
+OFF = 1.0
+
+
+@dataclass(frozen=True)
+class Shot:
+    name: str
+    render: str                 # the Render node whose layer is measured
+    warp: str | None            # the warp whose markers are rebuilt (None: every warp)
+    select: tuple[str, ...]
+    keys: tuple[int, ...]
+
+    def outline(self, frame: int) -> np.ndarray:
+        """The designed outline (ink centrelines) of a frame, densely sampled."""
+        design = load_design(self.name)
+        if self.name == "ball":
+            return design.outline(frame, n=4000)
+        if self.name == "fish":
+            return design.body_outline(frame, n=4000)
+        return np.concatenate([_dense(xy) for xy, _ in design.ink_lines(frame)])
+
+
+SHOTS = {
+    "ball": Shot("ball", "/Graph/Render", None, ("silhouette:0",), (1,)),
+    "carpet": Shot("carpet", "/Graph/Render", None,
+                   ("silhouette:0", "silhouette:1", "border:u0:0", "border:u0:1", "border:u1:0", "border:u1:1",
+                    "border:v0:0", "border:v1:0"), (1, 4, 7, 10, 12)),
+    "fish": Shot("fish", "/Graph/Body/Render", "/Graph/Body/Warp", ("silhouette:0",), (1,)),
+}
+
+
+def _dense(xy: np.ndarray, step: float = 0.25) -> np.ndarray:
+    """Points along a polyline at most ``step`` px apart."""
+    seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    at = np.linspace(0.0, s[-1], max(int(s[-1] / step), 2))
+    return np.stack([np.interp(at, s, xy[:, 0]), np.interp(at, s, xy[:, 1])], axis=1)
+
+
+def bare_copy(name: str, dest: Path) -> Path:
+    """A copy of sample shot ``name`` with no strokes and no pairs (every scope kept, empty)."""
+    from pxr import Usd
+
+    from celtex.graph.schema import register_schema_plugin
+
+    register_schema_plugin()  # before USD's schema registry is first used
+    shot = copy_sample_shot(name, dest)
+    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
+    for scope in ("/Markers/Strokes", "/Markers/Pairs"):
+        for prim in list(stage.GetPrimAtPath(scope).GetAllChildren()):
+            _remove_pairs_and_strokes(stage, prim)
+    stage.GetRootLayer().Save()
+    return shot
+
+
+def _remove_pairs_and_strokes(stage, prim) -> None:
+    """Remove the strokes and pairs under ``prim`` (a layer's pairs scope such as the fish's
+    /Markers/Pairs/Body stays, emptied)."""
+    if prim.GetAttribute("celtex:model") or prim.GetTypeName() == "BasisCurves":
+        stage.RemovePrim(prim.GetPath())
+        return
+    for child in list(prim.GetAllChildren()):
+        _remove_pairs_and_strokes(stage, child)
+
+
+def rebuild(spec: Shot, shot_path: Path, way: str, cache) -> list[str]:
+    """Run auto (and carry) on the bare copy; the lines they said."""
+    from celtex.graph.shot import load_shot
+    from celtex.nodes.markers_auto import auto_markers
+    from celtex.nodes.markers_carry import carry_markers
+
+    lines: list[str] = []
+    shot = load_shot(shot_path, node_checks=False)
+    frames = list(shot.frames)
+    keys = frames if way == "auto" else [k for k in spec.keys if k in frames]
+    auto_markers(shot, cache, keys, select=spec.select, warp=spec.warp, say=lines.append)
+    for key in keys if way != "auto" else []:
+        nearest = [f for f in frames if f not in keys and min(keys, key=lambda k: (abs(k - f), k)) == key]
+        if nearest:
+            carry_markers(load_shot(shot_path, node_checks=False), cache, key, nearest, warp=spec.warp,
+                          say=lines.append)
+    return lines
+
+
+def _unpaired(lines: list[str], frame: int) -> int:
+    """The chosen model markers of a frame that auto could not pair or carry could not carry."""
+    head = f"frame {frame}:"
+    return sum(1 for line in lines if line.startswith(head + " ") and
+               (("skipped, " in line and "authored by hand" not in line and "no model marker" not in line)
+                or "not carried from" in line))
+
+
+def measure(spec: Shot, shot_path: Path, frame: int, lines: list[str], cache) -> tuple[float, float, int, int]:
+    """(edge mean px, edge p95 px, strokes off, markers unpaired) on one frame."""
+    from pxr import Usd
+
+    from celtex.graph.evaluate import pull
+    from celtex.graph.shot import load_shot
+    from celtex.nodes import markers_layer as ml
+    from celtex.nodes.imageio import read_image
+    from celtex.nodes.markers_auto import _warps
+
+    shot = load_shot(shot_path, node_checks=False)
+    entries, _ = pull(shot, frame, cache, [spec.render])
+    edge = alpha_edge(read_image(entries[spec.render].files["beauty"]).channel("A"))
+    design = cKDTree(spec.outline(frame))
+    d = design.query(edge)[0]
+    (w, *_) = _warps(shot, spec.warp) if spec.warp else _warps(shot, None)
+    stage = Usd.Stage.Open(str(shot_path.parent / "markers.usda"))
+    strokes = ml.read_strokes(stage, w.strokes, frame)
+    drawn = [_dense(np.concatenate([xy, xy[:1]]) if closed else xy) for p in ml.read_pairs(stage, w.pairs, frame)
+             for xy, closed in [strokes[p.drawing]]]
+    off = 0
+    if drawn:
+        owner = np.concatenate([np.full(len(xy), i) for i, xy in enumerate(drawn)])
+        near, which = cKDTree(np.concatenate(drawn)).query(edge)
+        for i, xy in enumerate(drawn):
+            mine = (owner[which] == i) & (near <= ALONG)
+            stretch = d[mine] if mine.sum() >= 10 else design.query(xy)[0]
+            off += int(stretch.mean() > OFF)
+    return float(d.mean()), float(np.percentile(d, 95)), off, _unpaired(lines, frame)
+
+
+def main() -> None:
+    from celtex.graph.cache import Cache
+    from celtex.graph.shot import load_shot
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--shots", default="ball,carpet,fish")
+    parser.add_argument("--ways", default="auto,auto+carry")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = Cache(Path(tmp) / "cache")
+        for name in args.shots.split(","):
+            spec = SHOTS[name]
+            for way in args.ways.split(","):
+                shot = bare_copy(name, Path(tmp) / f"{name}-{way}")
+                lines = rebuild(spec, shot, way, cache)
+                frames = list(load_shot(shot, node_checks=False).frames)
+                rows = [measure(spec, shot, f, lines, cache) for f in frames]
+                edges = np.array([r[:2] for r in rows])
+                touch = [r[2] + r[3] for r in rows]
+                print(f"{name}, {way} (keys {','.join(map(str, spec.keys)) if way != 'auto' else 'every frame'}; "
+                      f"select {','.join(spec.select)})")
+                print(f"  {'frame':>5} {'edge mean px':>12} {'edge p95 px':>11} {'touch':>5} {'off':>4} {'unpaired':>8}")
+                for frame, (mean, p95, off, unpaired) in zip(frames, rows):
+                    print(f"  {frame:>5} {mean:>12.2f} {p95:>11.2f} {off + unpaired:>5} {off:>4} {unpaired:>8}")
+                print(f"  {'all':>5} {edges[:, 0].mean():>12.2f} {edges[:, 1].max():>11.2f} {sum(touch):>5}   "
+                      f"(edge mean: worst frame {edges[:, 0].max():.2f} px; touch: most on a frame {max(touch)})",
+                      flush=True)
+
+
+if __name__ == "__main__":
+    main()
