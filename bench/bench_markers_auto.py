@@ -7,18 +7,25 @@ markers back two ways:
 - ``auto``: ``celtex markers auto`` on every frame;
 - ``auto+carry``: ``auto`` on the shot's key frames only, every other frame carried
   (``celtex markers carry``) from its nearest key (the earlier on a tie);
+- ``hand keys+carry``: the artist's own strokes and pairs of the sample kept on the key
+  frames only (what a user has once the keys are drawn or corrected), every other frame
+  carried from its nearest key: carry measured alone;
 
 then its layer is rendered through the graph, and per frame it prints:
 
 - ``edge mean`` / ``edge p95``: the distance (px) from the render's alpha = 0.5 contour to
-  the designed outline (the shot's ``make_shot.py``: the ball's outline, every ink line of the
+  the designed ink (the shot's ``make_shot.py``: the ball's outline, every ink line of the
   carpet, the fish's body outline);
 - ``touch``: the strokes a user still has to touch on the frame: a pair whose stroke leaves
   the render's edge along it (the contour points nearest that stroke, within 3 px) more than
-  1 px mean off the designed outline, or, where no contour runs along it (a line inside the
-  layer), whose stroke itself lies more than 1 px mean off the designed ink; plus each
+  1 px mean off the designed outline, or, where no contour runs along it (less than half the
+  stroke within 3 px of the contour: a line inside the layer, or one the contour only meets
+  at a junction), or whose stroke lies more than 1 px mean off the designed line it stands
+  for (the line of its model marker's label: a stroke snapped onto a neighbouring line counts
+  as off, though it is on ink); plus each
   chosen model marker of the frame that ``auto`` could not pair (too little ink along it) or
-  that ``carry`` could not carry to. ``off`` and ``unpaired`` split it. The goal: 0 on the
+  key stroke that ``carry`` could not carry to it (too little ink; not where the frame has no
+  such model marker). ``off`` and ``unpaired`` split it. The goal: 0 on the
   ball, at most 1 on the carpet.
 
 The selections are what a user picks from ``celtex markers list``: the ball's and the fish
@@ -27,7 +34,7 @@ pieces of each side border, the front and back borders. Keys: the ball's and the
 first frame, the carpet's design keys (1, 4, 7, 10, 12).
 
 Run: ``.venv/bin/python bench/bench_markers_auto.py [--shots ball,carpet,fish]
-[--ways auto,auto+carry]`` (a few minutes a shot). Figures are printed, never asserted.
+[--ways auto,auto+carry,"hand keys+carry"]`` (a few minutes a shot). Figures are printed, never asserted.
 """
 
 from __future__ import annotations
@@ -47,6 +54,10 @@ from sample_shots import alpha_edge, copy_sample_shot, load_design  # noqa: E402
 
 #: A contour point belongs to the stroke nearest it if within this distance (px).
 ALONG = 3.0
+#: A stroke runs along the contour if this share of it lies within ``ALONG`` of it; else it is
+#: a line inside the layer (or where the contour only touches it at a junction) and is judged
+#: by where it lies itself.
+RUNS_ALONG = 0.5
 #: A stroke is off if its stretch of the contour lies farther than this (px, mean) from the design.
 OFF = 1.0
 
@@ -59,14 +70,16 @@ class Shot:
     select: tuple[str, ...]
     keys: tuple[int, ...]
 
-    def outline(self, frame: int) -> np.ndarray:
-        """The designed outline (ink centrelines) of a frame, densely sampled."""
+    def lines(self, frame: int) -> list[tuple[str, np.ndarray]]:
+        """The designed ink centrelines of a frame, densely sampled, each with the label of
+        the model marker it stands for (``silhouette``, ``border:u0`` ...)."""
         design = load_design(self.name)
         if self.name == "ball":
-            return design.outline(frame, n=4000)
+            return [("silhouette", design.outline(frame, n=4000))]
         if self.name == "fish":
-            return design.body_outline(frame, n=4000)
-        return np.concatenate([_dense(xy) for xy, _ in design.ink_lines(frame)])
+            return [("silhouette", design.body_outline(frame, n=4000))]
+        return [(feature.label.split(":")[0] if feature.label.startswith("silhouette") else feature.label, _dense(xy))
+                for feature, (xy, _) in zip(design.drawn_features(frame), design.ink_lines(frame))]
 
 
 SHOTS = {
@@ -102,6 +115,37 @@ def bare_copy(name: str, dest: Path) -> Path:
     return shot
 
 
+def keyed_copy(spec: Shot, dest: Path) -> Path:
+    """A copy of the sample shot with the artist's strokes and pairs on its key frames only
+    (every other frame's stroke points removed, its pairs switched off there): what a user
+    has after drawing or correcting the keys."""
+    from pxr import Usd, UsdGeom
+
+    from celtex.graph.schema import register_schema_plugin
+    from celtex.nodes import markers_layer as ml
+
+    register_schema_plugin()
+    shot = copy_sample_shot(spec.name, dest)
+    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
+    frames = list(load_shot_frames(shot))
+    for prim in stage.Traverse():
+        for f in frames:
+            if f in spec.keys:
+                continue
+            if prim.IsA(UsdGeom.BasisCurves) and str(prim.GetPath()).startswith("/Markers/Strokes/"):
+                ml.set_stroke_points(UsdGeom.BasisCurves(prim), f, [])
+            elif prim.GetAttribute("celtex:model"):
+                ml.set_pair_active(prim, f, False, frames)
+    stage.GetRootLayer().Save()
+    return shot
+
+
+def load_shot_frames(shot: Path) -> range:
+    from celtex.graph.shot import load_shot
+
+    return load_shot(shot, node_checks=False).frames
+
+
 def _remove_pairs_and_strokes(stage, prim) -> None:
     """Remove the strokes and pairs under ``prim`` (a layer's pairs scope such as the fish's
     /Markers/Pairs/Body stays, emptied)."""
@@ -122,7 +166,8 @@ def rebuild(spec: Shot, shot_path: Path, way: str, cache) -> list[str]:
     shot = load_shot(shot_path, node_checks=False)
     frames = list(shot.frames)
     keys = frames if way == "auto" else [k for k in spec.keys if k in frames]
-    auto_markers(shot, cache, keys, select=spec.select, warp=spec.warp, say=lines.append)
+    if way != "hand keys+carry":
+        auto_markers(shot, cache, keys, select=spec.select, warp=spec.warp, say=lines.append)
     for key in keys if way != "auto" else []:
         nearest = [f for f in frames if f not in keys and min(keys, key=lambda k: (abs(k - f), k)) == key]
         if nearest:
@@ -135,8 +180,8 @@ def _unpaired(lines: list[str], frame: int) -> int:
     """The chosen model markers of a frame that auto could not pair or carry could not carry."""
     head = f"frame {frame}:"
     return sum(1 for line in lines if line.startswith(head + " ") and
-               (("skipped, " in line and "authored by hand" not in line and "no model marker" not in line)
-                or "not carried from" in line))
+               ("skipped, " in line or "not carried from" in line)
+               and "authored by hand" not in line and "no model marker" not in line)
 
 
 def measure(spec: Shot, shot_path: Path, frame: int, lines: list[str], cache) -> tuple[float, float, int, int]:
@@ -152,21 +197,28 @@ def measure(spec: Shot, shot_path: Path, frame: int, lines: list[str], cache) ->
     shot = load_shot(shot_path, node_checks=False)
     entries, _ = pull(shot, frame, cache, [spec.render])
     edge = alpha_edge(read_image(entries[spec.render].files["beauty"]).channel("A"))
-    design = cKDTree(spec.outline(frame))
+    ink = spec.lines(frame)
+    design = cKDTree(np.concatenate([xy for _, xy in ink]))
     d = design.query(edge)[0]
     (w, *_) = _warps(shot, spec.warp) if spec.warp else _warps(shot, None)
     stage = Usd.Stage.Open(str(shot_path.parent / "markers.usda"))
     strokes = ml.read_strokes(stage, w.strokes, frame)
-    drawn = [_dense(np.concatenate([xy, xy[:1]]) if closed else xy) for p in ml.read_pairs(stage, w.pairs, frame)
+    pairs = ml.read_pairs(stage, w.pairs, frame)
+    drawn = [_dense(np.concatenate([xy, xy[:1]]) if closed else xy) for p in pairs
              for xy, closed in [strokes[p.drawing]]]
     off = 0
     if drawn:
         owner = np.concatenate([np.full(len(xy), i) for i, xy in enumerate(drawn)])
         near, which = cKDTree(np.concatenate(drawn)).query(edge)
-        for i, xy in enumerate(drawn):
+        contour = cKDTree(edge)
+        for i, (pair, xy) in enumerate(zip(pairs, drawn)):
+            label = pair.model.rsplit(":", 1)[0] if pair.model.rsplit(":", 1)[-1].isdigit() else pair.model
+            own = [xy for name, xy in ink if name == label]
+            on_its_line = bool(own) and cKDTree(np.concatenate(own)).query(xy)[0].mean() <= OFF
+            runs_along = np.mean(contour.query(xy)[0] <= ALONG) >= RUNS_ALONG
             mine = (owner[which] == i) & (near <= ALONG)
-            stretch = d[mine] if mine.sum() >= 10 else design.query(xy)[0]
-            off += int(stretch.mean() > OFF)
+            edge_off = runs_along and mine.any() and d[mine].mean() > OFF
+            off += int(edge_off or not on_its_line)
     return float(d.mean()), float(np.percentile(d, 95)), off, _unpaired(lines, frame)
 
 
@@ -176,21 +228,22 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shots", default="ball,carpet,fish")
-    parser.add_argument("--ways", default="auto,auto+carry")
+    parser.add_argument("--ways", default="auto,auto+carry,hand keys+carry")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         cache = Cache(Path(tmp) / "cache")
         for name in args.shots.split(","):
             spec = SHOTS[name]
             for way in args.ways.split(","):
-                shot = bare_copy(name, Path(tmp) / f"{name}-{way}")
+                dest = Path(tmp) / f"{name}-{way.replace(' ', '-')}"
+                shot = keyed_copy(spec, dest) if way == "hand keys+carry" else bare_copy(name, dest)
                 lines = rebuild(spec, shot, way, cache)
                 frames = list(load_shot(shot, node_checks=False).frames)
                 rows = [measure(spec, shot, f, lines, cache) for f in frames]
                 edges = np.array([r[:2] for r in rows])
                 touch = [r[2] + r[3] for r in rows]
-                print(f"{name}, {way} (keys {','.join(map(str, spec.keys)) if way != 'auto' else 'every frame'}; "
-                      f"select {','.join(spec.select)})")
+                print(f"{name}, {way} (keys {','.join(map(str, spec.keys)) if way != 'auto' else 'every frame'}"
+                      + (f"; select {','.join(spec.select)})" if way != "hand keys+carry" else ")"))
                 print(f"  {'frame':>5} {'edge mean px':>12} {'edge p95 px':>11} {'touch':>5} {'off':>4} {'unpaired':>8}")
                 for frame, (mean, p95, off, unpaired) in zip(frames, rows):
                     print(f"  {frame:>5} {mean:>12.2f} {p95:>11.2f} {off + unpaired:>5} {off:>4} {unpaired:>8}")

@@ -225,8 +225,9 @@ def carry_markers(shot, cache, key: int, frames: list[int], *, replace: bool = F
             markers, periodic = ml.read_marker_layer(entries[w.model_node].files["markers"])
             trace = shot.nodes[w.trace_node]
             options = {p: shot.param_value(trace, trace.type.param(p), frame) for p in ("band_radius", "snap_radius")}
+            claims = _claims(carried[w.name], markers, periodic)
             for item in carried[w.name]:
-                _carry_one(stage, item, key, frame, all_frames, coverage, cost, markers, periodic,
+                _carry_one(stage, item, key, frame, all_frames, coverage, cost, claims[item.name],
                            prefer=_stroke_preference(stage, item.path, shot.param_value(trace, trace.type.param("prefer"),
                                                                                          frame)),
                            replace=replace, min_found=min_found, say=say, **options)
@@ -235,8 +236,28 @@ def carry_markers(shot, cache, key: int, frames: list[int], *, replace: bool = F
     return path
 
 
-def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage, cost, markers, periodic, *,
-               replace: bool, min_found: float, say, **trace_options) -> None:
+def _claims(items: list[_Carried], markers: list[MarkerCurve], periodic) -> dict[str, list]:
+    """Per key stroke, the frame's marker of each of its pairs (:func:`corresponding_marker`),
+    None where there is none. Where the key's pairs pair two markers that are one on this
+    frame (a border seen in two pieces on the key, in one here), the frame's marker goes to
+    the pair whose marker covers the same stretch most nearly (st distance both ways), and
+    the other gets None: two strokes on one model marker would pull it two ways."""
+    found = {item.name: [corresponding_marker(m, markers, periodic) for _, m in item.pairs] for item in items}
+    owner: dict[str, tuple[float, str, int]] = {}
+    for item in items:
+        for i, ((_, marker), match) in enumerate(zip(item.pairs, found[item.name])):
+            if match is not None:
+                both = match[2] + st_distance(match[1], marker, periodic)
+                if match[0] not in owner or both < owner[match[0]][0]:
+                    owner[match[0]] = (both, item.name, i)
+    for item in items:
+        found[item.name] = [m if m is None or owner[m[0]][1:] == (item.name, i) else None
+                            for i, m in enumerate(found[item.name])]
+    return found
+
+
+def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage, cost,
+               matches: list, *, replace: bool, min_found: float, say, **trace_options) -> None:
     """Carry one key stroke and its pairs to one frame (see the module's steps)."""
     from pxr import UsdGeom
 
@@ -248,8 +269,9 @@ def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage
         say(f"{head}: drawn or edited by hand there (a key); kept, --replace to overwrite it")
         return
     (spec, marker), *_ = item.pairs
-    found = corresponding_marker(marker, markers, periodic)
-    guess, why = None, f"no model marker like {spec.model} of frame {key} ({marker.label}) on this frame"
+    found = matches[0]
+    guess, why = None, (f"no model marker like {spec.model} of frame {key} ({marker.label}) on this frame, "
+                        "or only one another stroke's pair takes")
     if found is not None:
         selector, there, _ = found
         guess = None
@@ -276,8 +298,7 @@ def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage
     ml.record_confidence(stroke.GetPrim(), frame, confidence=guess.found, mean_shift=guess.mean_shift,
                          frames=all_frames)
     names = []
-    for pair_spec, pair_marker in item.pairs:
-        match = corresponding_marker(pair_marker, markers, periodic)
+    for (pair_spec, _), match in zip(item.pairs, matches):
         pair = stage.GetPrimAtPath(pair_spec.path)
         if match is None:
             ml.set_pair_active(pair, frame, False, all_frames)

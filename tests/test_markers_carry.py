@@ -72,6 +72,19 @@ def test_the_marker_on_another_frame_is_the_one_nearest_on_the_surface_not_the_s
     assert corresponding_marker(_border(0.0, 0.2, 0.0), [other[1]]) is None  # 0.4 away in v: none is it
 
 
+def test_two_key_pieces_that_are_one_marker_on_the_frame_give_it_to_the_piece_covering_most_of_it():
+    """A side border seen in two pieces on the key (floor, head) and in one on the frame: one
+    stroke pairs it there, the floor piece's (the longer stretch of it), not both."""
+    from celtex.nodes.markers_carry import _Carried, _claims
+
+    floor, head, whole = _border(0.0, 0.45, 100.0), _border(0.5, 0.9, 100.0), _border(0.0, 0.9, 100.0)
+    items = [_Carried(name, f"/S/{name}", np.zeros((2, 2)), False,
+                      [(ml.PairSpec(name, selector, name, 1.0, f"/P/{name}"), marker)])
+             for name, selector, marker in (("left", "border:u0:0", floor), ("left_head", "border:u0:1", head))]
+    claims = _claims(items, [whole], (False, False))
+    assert claims["left"][0][:2] == ("border:u0:0", whole) and claims["left_head"] == [None]
+
+
 # ------------------------------------------------------------------------ on the ball shot
 
 def _stroke(shot: Path):
