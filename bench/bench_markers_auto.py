@@ -16,17 +16,16 @@ then its layer is rendered through the graph, and per frame it prints:
 - ``edge mean`` / ``edge p95``: the distance (px) from the render's alpha = 0.5 contour to
   the designed ink (the shot's ``make_shot.py``: the ball's outline, every ink line of the
   carpet, the fish's body outline);
-- ``touch``: the strokes a user still has to touch on the frame: a pair whose stroke leaves
-  the render's edge along it (the contour points nearest that stroke, within 3 px) more than
-  1 px mean off the designed outline, or, where no contour runs along it (less than half the
-  stroke within 3 px of the contour: a line inside the layer, or one the contour only meets
-  at a junction), or whose stroke lies more than 1 px mean off the designed line it stands
-  for (the line of its model marker's label: a stroke snapped onto a neighbouring line counts
-  as off, though it is on ink); plus each
-  chosen model marker of the frame that ``auto`` could not pair (too little ink along it) or
-  key stroke that ``carry`` could not carry to it (too little ink; not where the frame has no
-  such model marker). ``off`` and ``unpaired`` split it. The goal: 0 on the
-  ball, at most 1 on the carpet.
+- ``touch``: the strokes a user still has to touch on the frame. A pair's stroke is judged
+  by its trace (the stroke snapped onto the ink, as the render uses it); it is ``off`` if the
+  render's edge along it (the contour points nearest that trace, within 3 px, where at least
+  half the trace runs within 3 px of the contour) lies more than 1 px mean off the designed
+  ink, or if the trace lies more than 1 px mean off the designed line it stands for (the
+  line of its model marker's label: a stroke snapped onto a neighbouring line is off, though
+  it is on ink; this also judges lines inside the layer, where no contour runs). Each chosen
+  model marker of the frame that ``auto`` could not pair (too little ink along it), or key
+  stroke ``carry`` could not carry to it (too little ink; not where the frame has no such
+  model marker), is ``unpaired``. The goal: 0 on the ball, at most 1 on the carpet.
 
 The selections are what a user picks from ``celtex markers list``: the ball's and the fish
 body's outline (``silhouette:0``); on the carpet the two longest silhouettes, the two longest
@@ -193,19 +192,19 @@ def measure(spec: Shot, shot_path: Path, frame: int, lines: list[str], cache) ->
     from celtex.nodes import markers_layer as ml
     from celtex.nodes.imageio import read_image
     from celtex.nodes.markers_auto import _warps
+    from celtex.nodes.node_io import open_layer_stage
 
     shot = load_shot(shot_path, node_checks=False)
-    entries, _ = pull(shot, frame, cache, [spec.render])
+    (w, *_) = _warps(shot, spec.warp)
+    entries, _ = pull(shot, frame, cache, [spec.render, w.trace_node])
+    traces = ml.read_traces(open_layer_stage(entries[w.trace_node].files["traces"]))
     edge = alpha_edge(read_image(entries[spec.render].files["beauty"]).channel("A"))
     ink = spec.lines(frame)
     design = cKDTree(np.concatenate([xy for _, xy in ink]))
     d = design.query(edge)[0]
-    (w, *_) = _warps(shot, spec.warp) if spec.warp else _warps(shot, None)
-    stage = Usd.Stage.Open(str(shot_path.parent / "markers.usda"))
-    strokes = ml.read_strokes(stage, w.strokes, frame)
-    pairs = ml.read_pairs(stage, w.pairs, frame)
+    pairs = ml.read_pairs(Usd.Stage.Open(str(shot_path.parent / "markers.usda")), w.pairs, frame)
     drawn = [_dense(np.concatenate([xy, xy[:1]]) if closed else xy) for p in pairs
-             for xy, closed in [strokes[p.drawing]]]
+             for xy, closed in [traces[p.drawing]]]
     off = 0
     if drawn:
         owner = np.concatenate([np.full(len(xy), i) for i, xy in enumerate(drawn)])
