@@ -59,9 +59,11 @@ SAMPLE_SPACING = 0.5
 #: out; laid on the marker, all of it found ink.
 CANDIDATES = (1.0, 0.0)
 #: A model marker on frame F is K's only if it lies this near it on the surface (mean st
-#: distance from K's curve to F's): a tenth of the texture. Measured on the carpet shot:
-#: the marker found is 0.000-0.02 from K's, the next best of the label 0.15 or more.
-MAX_ST_DISTANCE = 0.1
+#: distance from K's curve to F's); the nearest of the label is taken. Measured on the
+#: carpet shot, from each design key to its neighbouring frames (68 markers): the nearest
+#: 0.000-0.026 away, up to 0.11 where a side border splits into pieces differently; a
+#: farther one of the label 0.03-0.55 away (0.03: the short pieces beside a long one).
+MAX_ST_DISTANCE = 0.15
 
 
 def _unit_circle_st(st: np.ndarray, periodic: tuple[bool, bool]) -> np.ndarray:
