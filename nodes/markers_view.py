@@ -27,7 +27,8 @@ from celtex.nodes.contact_sheet import DRAWING_MARKER_COLOUR, MODEL_MARKER_COLOU
 from celtex.nodes.curves import MarkerCurve
 from celtex.nodes.imageio import read_image, write_png8
 from celtex.nodes.markers_layer import (
-    PairSpec, model_selectors, read_marker_layer, read_pairs, read_strokes, read_traces, read_unsnapped_segments,
+    AUTO, CARRIED, HAND, PairSpec, frame_origin, model_selectors, read_marker_layer, read_pairs, read_strokes,
+    read_traces, read_unsnapped_segments,
 )
 from celtex.nodes.node_io import open_layer_stage, shot_camera, shot_mesh
 from celtex.nodes.trace import TraceNode
@@ -76,6 +77,7 @@ class FrameView:
     drawing: dict[str, MarkerCurve]               # fitted drawing markers by stroke name
     layers: list[LayerView]
     messages: list = field(default_factory=list)  # (node, frame, Message) of the stages evaluated
+    made: dict[str, str] = field(default_factory=dict)  # per stroke, who made its points on the frame
 
 
 def _upstream_of_type(shot, start: str, type_name: str) -> str | None:
@@ -161,8 +163,13 @@ def frame_view(shot, cache, frame: int, *, warp: str | None = None) -> FrameView
         layers.append(layer)
     messages = [(o.node, o.frame, m) for o in outcomes for m in o.messages]
     drawing = {name: m for markers in drawing_of.values() for name, m in markers.items()}
+    made = {}
+    for scope in scopes:
+        for name in read_strokes(shot.stage, scope, frame):
+            origin, key = frame_origin(shot.stage.GetPrimAtPath(f"{scope}/{name}"), frame)
+            made[name] = {HAND: "by hand", AUTO: "by auto", CARRIED: f"carried from frame {key}"}[origin]
     return FrameView(shot.path, frame, shot.resolution, ink, strokes, ", ".join(scopes) or None, traces, unsnapped,
-                     drawing, layers, messages)
+                     drawing, layers, messages, made)
 
 
 # ------------------------------------------------------------------------------- words
@@ -212,6 +219,8 @@ def list_text(view: FrameView) -> str:
             trace = "found no ink on segments " + str(list(missing)) if missing else "on the ink"
             if name in view.drawing:
                 trace += f", fitted with {view.drawing[name].n_control} control points"
+            if name in view.made:
+                trace += f"; {view.made[name]}"
             out.append(f"  {name:<16} {'closed' if closed else 'open':<7} {len(xy):>6} {_length(xy, closed):>9.1f}  "
                        f"{_box(xy):<30} {trace}")
         if not view.strokes:

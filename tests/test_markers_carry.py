@@ -120,6 +120,11 @@ def test_carry_moves_the_key_s_stroke_to_every_frame_and_the_render_sits_on_the_
         assert [p.name for p in ml.read_pairs(stage, "/Markers/Pairs", frame)] == ["outline"]
 
     assert main(["render", str(keyed_ball), "--quiet"]) == 0
+    for frame, made in ((3, "carried from frame 1"), (5, "by hand")):
+        capsys.readouterr()
+        assert main(["markers", "list", str(keyed_ball), "--frame", str(frame)]) == 0
+        (line,) = [t for t in capsys.readouterr().out.splitlines() if t.strip().startswith("outline ")]
+        assert line.endswith(f"; {made}"), line
     distances = _edge_distances(keyed_ball)
     print("mean distance of the alpha edge to the designed outline per frame (px):", np.round(distances, 3))
     assert max(distances) < 1.0, distances  # the bound; measured 0.16-0.27 px over frames 1-12
