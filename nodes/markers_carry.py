@@ -167,30 +167,30 @@ class _Carried:
     pairs: list[tuple[ml.PairSpec, MarkerCurve]]
 
 
-def _key_strokes(stage, w, key: int, markers: list[MarkerCurve], path: Path, say) -> list[_Carried]:
-    """The strokes of warp ``w`` on the key frame that carry can move: drawn or made there (not
-    carried there themselves), paired with a detected model marker."""
+def _key_strokes(stage, w, key: int, markers: list[MarkerCurve], path: Path, say) -> tuple[list[_Carried], set[str]]:
+    """The strokes of warp ``w`` on the key frame that carry can move: paired there with a
+    detected model marker by one of the warp's pairs, drawn or made there (not carried there
+    themselves); and the paths of the key's strokes that none of its pairs names."""
     strokes = ml.read_strokes(stage, w.strokes, key) if stage.GetPrimAtPath(w.strokes) else {}
     pairs = ml.read_pairs(stage, w.pairs, key) if stage.GetPrimAtPath(w.pairs) else []
-    out = []
+    out, unpaired = [], set()
     for name, (xy, closed) in strokes.items():
         stroke_path = f"{w.strokes}/{name}"
+        named = [p for p in pairs if p.drawing_path == stroke_path and not p.model.startswith(ml.ST_PREFIX)]
+        if not named:
+            unpaired.add(stroke_path)
+            continue
         origin, came = ml.frame_origin(stage.GetPrimAtPath(stroke_path), key)
         if origin == ml.CARRIED:
             say(f"frame {key}: stroke {stroke_path}: carried there from frame {came}, not a key; carry from "
                 f"frame {came}, or edit it on frame {key} to make it one")
-            continue
-        named = [p for p in pairs if p.drawing_path == stroke_path and not p.model.startswith(ml.ST_PREFIX)]
-        if not named:
-            say(f"frame {key}: stroke {stroke_path}: no pair names it with a model marker there; "
-                "nothing says how it moves, not carried")
             continue
         try:
             out.append(_Carried(name, stroke_path, xy, closed,
                                 [(p, ml.select_model_marker(markers, p.model, key)) for p in named]))
         except BadInput as exc:
             raise BadInput(f"frame {key}: stroke {stroke_path}: {exc}", file=str(path)) from None
-    return out
+    return out, unpaired
 
 
 def carry_markers(shot, cache, key: int, frames: list[int], *, replace: bool = False, warp: str | None = None,
@@ -211,7 +211,12 @@ def carry_markers(shot, cache, key: int, frames: list[int], *, replace: bool = F
     stage, stamp = ml.open_markers_file(path)
     entries, _ = pull(shot, key, cache, [w.model_node for w in warps])
     at_key = {w.name: ml.read_marker_layer(entries[w.model_node].files["markers"])[0] for w in warps}
-    carried = {w.name: _key_strokes(stage, w, key, at_key[w.name], path, say) for w in warps}
+    found = {w.name: _key_strokes(stage, w, key, at_key[w.name], path, say) for w in warps}
+    carried = {name: items for name, (items, _) in found.items()}
+    paired = {item.path for items in carried.values() for item in items}
+    for stroke_path in sorted(set().union(*(unpaired for _, unpaired in found.values())) - paired):
+        say(f"frame {key}: stroke {stroke_path}: no pair names it with a model marker there; "
+            "nothing says how it moves, not carried")
     if not any(carried.values()):
         scopes = ", ".join(dict.fromkeys(w.strokes for w in warps))
         raise BadInput(f"--from {key}: frame {key} has no key stroke with a pair to carry under {scopes}; draw "
