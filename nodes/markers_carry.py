@@ -7,9 +7,11 @@ model markers they are paired with, land near the ink of another frame, and the 
 snaps them on (§4.4). Per stroke and frame:
 
 1. **which model marker** — the pair's model marker on the key frame K is found again on frame
-   F as the marker of the same label that lies nearest it on the surface, in st
-   (:func:`corresponding_marker`): selectors count markers by length, which changes from frame
-   to frame, but a border or a silhouette keeps to its part of the model;
+   F as the marker of the same label that lies nearest it on the surface, in st, and is not a
+   fragment of it (:func:`corresponding_marker`): selectors count markers by length, which
+   changes from frame to frame, but a border or a silhouette keeps to its part of the model.
+   Where two of the key's pairs find the same marker (a border in two pieces on K, in one on
+   F), the pair whose marker covers it most nearly keeps it (:func:`_claims`);
 2. **the marker's motion** — both curves are sampled evenly by arc length and matched sample to
    sample (:func:`match_samples`: the direction and, closed, the starting point that bring the
    two shapes, centred, closest: a least-squares fit over every cyclic shift, by FFT);
@@ -59,11 +61,16 @@ SAMPLE_SPACING = 0.5
 #: out; laid on the marker, all of it found ink.
 CANDIDATES = (1.0, 0.0)
 #: A model marker on frame F is K's only if it lies this near it on the surface (mean st
-#: distance from K's curve to F's); the nearest of the label is taken. Measured on the
-#: carpet shot, from each design key to its neighbouring frames (68 markers): the nearest
-#: 0.000-0.026 away, up to 0.11 where a side border splits into pieces differently; a
-#: farther one of the label 0.03-0.55 away (0.03: the short pieces beside a long one).
-MAX_ST_DISTANCE = 0.15
+#: distance from K's curve to F's; the nearest of the label is taken) ...
+MAX_ST_DISTANCE = 0.1
+#: ... and its image length is within this factor of K's: a marker that shrank to a
+#: fragment (or grew as much) is a piece of the model split or merged differently there, and
+#: a stroke squeezed onto it by arc length says nothing. Measured on the carpet shot, from
+#: each design key to its neighbouring frames (68 markers): the nearest 0.000-0.026 away in
+#: st and 0.58-2.16 times as long, but for three head pieces of a side border whose nearest
+#: was a 12-14 px fragment (0.096-0.109 away, 0.08-0.09 times as long); a farther marker of
+#: the label lay 0.03-0.55 away (0.03: the short pieces beside a long one).
+MAX_STRETCH = 3.0
 
 
 def _unit_circle_st(st: np.ndarray, periodic: tuple[bool, bool]) -> np.ndarray:
@@ -88,12 +95,16 @@ def st_distance(a: MarkerCurve, b: MarkerCurve, periodic: tuple[bool, bool] = (F
 
 
 def corresponding_marker(marker: MarkerCurve, markers: list[MarkerCurve], periodic: tuple[bool, bool] = (False, False),
-                         *, max_distance: float = MAX_ST_DISTANCE) -> tuple[str, MarkerCurve, float] | None:
+                         *, max_distance: float = MAX_ST_DISTANCE,
+                         max_stretch: float = MAX_STRETCH) -> tuple[str, MarkerCurve, float] | None:
     """The marker of ``markers`` (another frame's) that is ``marker``: of the same label and
-    shape (open, closed), the nearest on the surface (:func:`st_distance`), if within
-    ``max_distance``; with its selector on that frame and its distance. None when none is."""
+    shape (open, closed) and within ``max_stretch`` of its length, the nearest on the surface
+    (:func:`st_distance`), if within ``max_distance``; with its selector on that frame and
+    its distance. None when none is."""
+    length = marker.length()
     options = [(st_distance(marker, m, periodic), selector, m) for selector, m in ml.model_selectors(markers)
-               if m.label == marker.label and m.closed == marker.closed]
+               if m.label == marker.label and m.closed == marker.closed
+               and 1.0 / max_stretch <= m.length() / length <= max_stretch]
     if not options:
         return None
     distance, selector, found = min(options, key=lambda o: o[0])

@@ -70,6 +70,8 @@ def test_the_marker_on_another_frame_is_the_one_nearest_on_the_surface_not_the_s
     selector, marker, distance = corresponding_marker(key, other)
     assert selector == "border:u0:1" and marker is other[1] and distance < 0.01  # the shorter piece: the same part
     assert corresponding_marker(_border(0.0, 0.2, 0.0), [other[1]]) is None  # 0.4 away in v: none is it
+    fragment = _border(0.8, 0.84, 120.0)  # on the key's stretch, a tenth as long: a piece split off
+    assert corresponding_marker(key, [fragment]) is None and corresponding_marker(key, [fragment, other[1]])[1] is other[1]
 
 
 def test_two_key_pieces_that_are_one_marker_on_the_frame_give_it_to_the_piece_covering_most_of_it():
