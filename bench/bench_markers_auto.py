@@ -16,16 +16,18 @@ then its layer is rendered through the graph, and per frame it prints:
 - ``edge mean`` / ``edge p95``: the distance (px) from the render's alpha = 0.5 contour to
   the designed ink (the shot's ``make_shot.py``: the ball's outline, every ink line of the
   carpet, the fish's body outline);
-- ``touch``: the strokes a user still has to touch on the frame. A pair's stroke is judged
-  by its trace (the stroke snapped onto the ink, as the render uses it); it is ``off`` if the
-  render's edge along it (the contour points nearest that trace, within 3 px, where at least
-  half the trace runs within 3 px of the contour) lies more than 1 px mean off the designed
-  ink, or if the trace lies more than 1 px mean off the designed line it stands for (the
-  line of its model marker's label: a stroke snapped onto a neighbouring line is off, though
-  it is on ink; this also judges lines inside the layer, where no contour runs). Each chosen
-  model marker of the frame that ``auto`` could not pair (too little ink along it), or key
-  stroke ``carry`` could not carry to it (too little ink; not where the frame has no such
-  model marker), is ``unpaired``. The goal: 0 on the ball, at most 1 on the carpet.
+- ``touch``: the strokes a user still has to touch on the frame (the issue's count), ``off``
+  plus ``unpaired``. A pair's stroke is judged by its trace (the stroke snapped onto the ink,
+  as the render uses it): it is ``off`` if the render's edge along it (the contour points
+  nearest that trace, within 3 px, where at least half the trace runs within 3 px of the
+  contour) lies more than 1 px mean off the designed ink; where no contour runs along it (a
+  line inside the layer), if the trace itself does. Each chosen model marker of the frame
+  that ``auto`` could not pair (too little ink along it), or key stroke ``carry`` could not
+  carry to it (too little ink; not where the frame has no such marker), is ``unpaired``. The
+  goal: 0 on the ball, at most 1 on the carpet;
+- ``wrong line``: stricter, not in ``touch``: pairs whose trace lies more than 1 px mean off
+  the designed line it stands for (the line of its model marker's label), such as a stroke
+  snapped onto a neighbouring line, which is on ink and may leave the edge where it should be.
 
 The selections are what a user picks from ``celtex markers list``: the ball's and the fish
 body's outline (``silhouette:0``); on the carpet the two longest silhouettes, the two longest
@@ -183,8 +185,8 @@ def _unpaired(lines: list[str], frame: int) -> int:
                and "authored by hand" not in line and "no model marker" not in line)
 
 
-def measure(spec: Shot, shot_path: Path, frame: int, lines: list[str], cache) -> tuple[float, float, int, int]:
-    """(edge mean px, edge p95 px, strokes off, markers unpaired) on one frame."""
+def measure(spec: Shot, shot_path: Path, frame: int, lines: list[str], cache) -> tuple[float, float, int, int, int]:
+    """(edge mean px, edge p95 px, strokes off, markers unpaired, strokes on a wrong line) on one frame."""
     from pxr import Usd
 
     from celtex.graph.evaluate import pull
@@ -205,7 +207,7 @@ def measure(spec: Shot, shot_path: Path, frame: int, lines: list[str], cache) ->
     pairs = ml.read_pairs(Usd.Stage.Open(str(shot_path.parent / "markers.usda")), w.pairs, frame)
     drawn = [_dense(np.concatenate([xy, xy[:1]]) if closed else xy) for p in pairs
              for xy, closed in [traces[p.drawing]]]
-    off = 0
+    off = wrong = 0
     if drawn:
         owner = np.concatenate([np.full(len(xy), i) for i, xy in enumerate(drawn)])
         near, which = cKDTree(np.concatenate(drawn)).query(edge)
@@ -216,9 +218,10 @@ def measure(spec: Shot, shot_path: Path, frame: int, lines: list[str], cache) ->
             on_its_line = bool(own) and cKDTree(np.concatenate(own)).query(xy)[0].mean() <= OFF
             runs_along = np.mean(contour.query(xy)[0] <= ALONG) >= RUNS_ALONG
             mine = (owner[which] == i) & (near <= ALONG)
-            edge_off = runs_along and mine.any() and d[mine].mean() > OFF
-            off += int(edge_off or not on_its_line)
-    return float(d.mean()), float(np.percentile(d, 95)), off, _unpaired(lines, frame)
+            stretch = d[mine] if runs_along and mine.any() else design.query(xy)[0]
+            off += int(stretch.mean() > OFF)
+            wrong += int(not on_its_line)
+    return float(d.mean()), float(np.percentile(d, 95)), off, _unpaired(lines, frame), wrong
 
 
 def main() -> None:
@@ -243,10 +246,12 @@ def main() -> None:
                 touch = [r[2] + r[3] for r in rows]
                 print(f"{name}, {way} (keys {','.join(map(str, spec.keys)) if way != 'auto' else 'every frame'}"
                       + (f"; select {','.join(spec.select)})" if way != "hand keys+carry" else ")"))
-                print(f"  {'frame':>5} {'edge mean px':>12} {'edge p95 px':>11} {'touch':>5} {'off':>4} {'unpaired':>8}")
-                for frame, (mean, p95, off, unpaired) in zip(frames, rows):
-                    print(f"  {frame:>5} {mean:>12.2f} {p95:>11.2f} {off + unpaired:>5} {off:>4} {unpaired:>8}")
-                print(f"  {'all':>5} {edges[:, 0].mean():>12.2f} {edges[:, 1].max():>11.2f} {sum(touch):>5}   "
+                print(f"  {'frame':>5} {'edge mean px':>12} {'edge p95 px':>11} {'touch':>5} {'off':>4} {'unpaired':>8} "
+                      f"{'wrong line':>10}")
+                for frame, (mean, p95, off, unpaired, wrong) in zip(frames, rows):
+                    print(f"  {frame:>5} {mean:>12.2f} {p95:>11.2f} {off + unpaired:>5} {off:>4} {unpaired:>8} {wrong:>10}")
+                print(f"  {'all':>5} {edges[:, 0].mean():>12.2f} {edges[:, 1].max():>11.2f} {sum(touch):>5} "
+                      f"{sum(r[2] for r in rows):>4} {sum(r[3] for r in rows):>8} {sum(r[4] for r in rows):>10}   "
                       f"(edge mean: worst frame {edges[:, 0].max():.2f} px; touch: most on a frame {max(touch)})",
                       flush=True)
 

@@ -288,8 +288,8 @@ def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage
         return
     (spec, marker), *_ = item.pairs
     found = matches[0]
-    guess, why = None, (f"no model marker like {spec.model} of frame {key} ({marker.label}) on this frame, "
-                        "or only one another stroke's pair takes")
+    guess, why = None, (f"no model marker here is frame {key}'s {spec.model}: none of label {marker.label} lies "
+                        "near it on the surface, or the one that does takes another key stroke's pair")
     if found is not None:
         selector, there, _ = found
         guess = None
