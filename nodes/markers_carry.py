@@ -244,8 +244,9 @@ def carry_markers(shot, cache, key: int, frames: list[int], *, replace: bool = F
             trace = shot.nodes[w.trace_node]
             options = {p: shot.param_value(trace, trace.type.param(p), frame) for p in ("band_radius", "snap_radius")}
             claims = _claims(carried[w.name], markers, periodic)
+            rivals = _rivals(stage, w, frame, carried[w.name])
             for item in carried[w.name]:
-                _carry_one(stage, item, key, frame, all_frames, coverage, cost, claims[item.name],
+                _carry_one(stage, item, key, frame, all_frames, coverage, cost, claims[item.name], rivals,
                            prefer=_stroke_preference(stage, item.path, shot.param_value(trace, trace.type.param("prefer"),
                                                                                          frame)),
                            replace=replace, min_found=min_found, say=say, **options)
@@ -274,8 +275,22 @@ def _claims(items: list[_Carried], markers: list[MarkerCurve], periodic) -> dict
     return found
 
 
+def _rivals(stage, w, frame: int, items: list[_Carried]) -> dict[str, list[tuple[str, str | None]]]:
+    """The frame's other active pairs (not the key strokes'), by the selector they name: each
+    pair's path and who made its stroke's points there (:func:`~markers_layer.frame_origin`).
+    A carried stroke never takes a model marker a hand-made stroke pairs there, and switches
+    off a tool's guess (``auto``'s, an older carry's) on the marker it takes."""
+    own = {spec.path for item in items for spec, _ in item.pairs}
+    out: dict[str, list[tuple[str, str | None]]] = {}
+    for pair in ml.read_pairs(stage, w.pairs, frame):
+        if pair.path not in own:
+            stroke = stage.GetPrimAtPath(pair.drawing_path)
+            out.setdefault(pair.model, []).append((pair.path, ml.frame_origin(stroke, frame)[0] if stroke else None))
+    return out
+
+
 def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage, cost,
-               matches: list, *, replace: bool, min_found: float, say, **trace_options) -> None:
+               matches: list, rivals: dict, *, replace: bool, min_found: float, say, **trace_options) -> None:
     """Carry one key stroke and its pairs to one frame (see the module's steps)."""
     from pxr import UsdGeom
 
@@ -290,6 +305,9 @@ def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage
     found = matches[0]
     guess, why = None, (f"no model marker here is frame {key}'s {spec.model}: none of label {marker.label} lies "
                         "near it on the surface, or the one that does takes another key stroke's pair")
+    hand = [path for path, made in rivals.get(found[0], []) if made == ml.HAND] if found is not None else []
+    if hand:
+        found, why = None, f"{found[0]} is paired by hand there ({', '.join(hand)})"
     if found is not None:
         selector, there, _ = found
         guess = None
@@ -324,6 +342,10 @@ def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage
         ml.set_pair_model(pair, frame, match[0], all_frames)
         ml.set_pair_active(pair, frame, True, all_frames)
         names.append(f"{pair_spec.path} ({match[0]})")
+        for path, made in rivals.get(match[0], []):
+            if made != ml.HAND:  # a tool's guess on the same marker steps aside
+                ml.set_pair_active(stage.GetPrimAtPath(path), frame, False, all_frames)
+                names.append(f"switched off {path} there")
     say(f"{head}: carried from frame {key} ({len(guess.xy)} points, {guess.found:.0%} on ink, snapped "
         f"{guess.mean_shift:.1f} px on average), pair {', '.join(names)}")
 

@@ -188,3 +188,43 @@ def test_a_stroke_carried_from_an_auto_guess_follows_the_marker_when_nothing_is_
         off = cKDTree(make_shot.outline(frame, n=4000)).query(xy)[0]
         assert off.mean() < 1.0, (frame, off.mean())  # on the drawn line: measured 0.3-0.4 px
     assert [p.name for p in ml.read_pairs(stage, "/Markers/Pairs", 5)] == []  # not carried there: no pair
+
+
+def test_a_carried_stroke_displaces_a_tool_s_guess_on_its_marker_but_never_a_hand_made_pair(tmp_path, capsys):
+    """auto guessed frames 1-3; the artist drew the outline on frame 1 instead (auto's pair
+    switched off there) and corrected auto's stroke on frame 3. Carried to 2-3: on frame 2 the
+    carried outline takes silhouette:0 and auto's guess steps aside; frame 3 keeps the artist's."""
+    from test_markers_auto import make_shot
+
+    shot = copy_sample_shot("ball", tmp_path)
+    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
+    hand_1 = np.asarray(UsdGeom.BasisCurves.Get(stage, "/Markers/Strokes/outline").GetPointsAttr().Get(1))[:, :2]
+    for scope in ("/Markers/Strokes", "/Markers/Pairs"):
+        for child in stage.GetPrimAtPath(scope).GetChildren():
+            stage.RemovePrim(child.GetPath())
+    stage.GetRootLayer().Save()
+    assert main(["markers", "auto", str(shot), "--frames", "1-3"]) == 0
+    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
+    frames = list(range(1, 13))
+    auto_stroke = UsdGeom.BasisCurves.Get(stage, "/Markers/Strokes/auto_silhouette_0")
+    ml.set_stroke_points(auto_stroke, 3, np.asarray(auto_stroke.GetPointsAttr().Get(3))[:, :2] + [0.5, 0.0])
+    ml.set_pair_active(stage.GetPrimAtPath("/Markers/Pairs/auto_silhouette_0"), 1, False, frames)
+    outline = ml.define_stroke(stage, "/Markers/Strokes/outline", closed=True)
+    ml.clear_stroke_frames(outline, frames)
+    ml.set_stroke_points(outline, 1, hand_1)
+    pair = ml.define_pair(stage, "/Markers/Pairs/outline", drawing="/Markers/Strokes/outline", model="silhouette:0")
+    for f in frames:
+        ml.set_pair_active(pair, f, f == 1, frames)
+    stage.GetRootLayer().Save()
+    capsys.readouterr()
+
+    assert main(["markers", "carry", str(shot), "--from", "1", "--to", "2-3"]) == 0
+    out = capsys.readouterr().out
+    assert "switched off /Markers/Pairs/auto_silhouette_0 there" in out, out
+    assert ("frame 3: stroke /Markers/Strokes/outline: not carried from frame 1: silhouette:0 is paired by hand "
+            "there (/Markers/Pairs/auto_silhouette_0)") in out, out
+    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
+    assert [p.name for p in ml.read_pairs(stage, "/Markers/Pairs", 2)] == ["outline"]
+    assert [p.name for p in ml.read_pairs(stage, "/Markers/Pairs", 3)] == ["auto_silhouette_0"]
+    carried = np.asarray(UsdGeom.BasisCurves.Get(stage, "/Markers/Strokes/outline").GetPointsAttr().Get(2))[:, :2]
+    assert cKDTree(make_shot.outline(2, n=4000)).query(carried)[0].mean() < 1.0  # on frame 2's line
