@@ -7,9 +7,12 @@ model markers they are paired with, land near the ink of another frame, and the 
 snaps them on (§4.4). Per stroke and frame:
 
 1. **which model marker** — the pair's model marker on the key frame K is found again on frame
-   F as the marker of the same label that lies nearest it on the surface, in st, and is not a
-   fragment of it (:func:`corresponding_marker`): selectors count markers by length, which
-   changes from frame to frame, but a border or a silhouette keeps to its part of the model.
+   F as the marker of the same label that lies nearest it on the surface, in st, one lying on
+   the other (:func:`corresponding_marker`): selectors count markers by length, which changes
+   from frame to frame, but a border or a silhouette keeps to its part of the model. Where
+   only a piece of K's border shows on F (the rest hidden), only the part of the stroke along
+   that piece is carried (:func:`piece_on`: a border is a fixed curve of the surface, so st
+   tells which part).
    Where two of the key's pairs find the same marker (a border in two pieces on K, in one on
    F), the pair whose marker covers it most nearly keeps it (:func:`_claims`);
 2. **the marker's motion** — both curves are sampled evenly by arc length and matched sample to
@@ -60,17 +63,16 @@ SAMPLE_SPACING = 0.5
 #: frame 1, the offsets alone left 9-12 % of the stretched frames' outline off the ink, 25 px
 #: out; laid on the marker, all of it found ink.
 CANDIDATES = (1.0, 0.0)
-#: A model marker on frame F is K's only if it lies this near it on the surface (mean st
-#: distance from K's curve to F's; the nearest of the label is taken) ...
+#: A model marker on frame F is K's if one of the two lies this near the other on the surface
+#: (mean st distance from its curve to the other's): F's is K's, or a piece of it (a border
+#: partly hidden on F), or holds it (K's piece joined to others on F); the nearest is taken.
+#: Measured on the carpet shot, from each design key to its neighbouring frames (68 markers):
+#: the one found 0.000-0.026 away; a farther marker of the label 0.03-0.55 away (0.03: the
+#: short pieces beside a long one).
 MAX_ST_DISTANCE = 0.1
-#: ... and its image length is within this factor of K's: a marker that shrank to a
-#: fragment (or grew as much) is a piece of the model split or merged differently there, and
-#: a stroke squeezed onto it by arc length says nothing. Measured on the carpet shot, from
-#: each design key to its neighbouring frames (68 markers): the nearest 0.000-0.026 away in
-#: st and 0.58-2.16 times as long, but for three head pieces of a side border whose nearest
-#: was a 12-14 px fragment (0.096-0.109 away, 0.08-0.09 times as long); a farther marker of
-#: the label lay 0.03-0.55 away (0.03: the short pieces beside a long one).
-MAX_STRETCH = 3.0
+#: A border piece on F covering less than this share of K's marker carries only the part of
+#: K's stroke along that piece (:func:`piece_on`).
+PIECE = 0.9
 
 
 def _unit_circle_st(st: np.ndarray, periodic: tuple[bool, bool]) -> np.ndarray:
@@ -95,20 +97,35 @@ def st_distance(a: MarkerCurve, b: MarkerCurve, periodic: tuple[bool, bool] = (F
 
 
 def corresponding_marker(marker: MarkerCurve, markers: list[MarkerCurve], periodic: tuple[bool, bool] = (False, False),
-                         *, max_distance: float = MAX_ST_DISTANCE,
-                         max_stretch: float = MAX_STRETCH) -> tuple[str, MarkerCurve, float] | None:
+                         *, max_distance: float = MAX_ST_DISTANCE) -> tuple[str, MarkerCurve, float] | None:
     """The marker of ``markers`` (another frame's) that is ``marker``: of the same label and
-    shape (open, closed) and within ``max_stretch`` of its length, the nearest on the surface
-    (:func:`st_distance`), if within ``max_distance``; with its selector on that frame and
-    its distance. None when none is."""
-    length = marker.length()
-    options = [(st_distance(marker, m, periodic), selector, m) for selector, m in ml.model_selectors(markers)
-               if m.label == marker.label and m.closed == marker.closed
-               and 1.0 / max_stretch <= m.length() / length <= max_stretch]
+    shape (open, closed), the nearest on the surface, one lying on the other (the smaller of
+    :func:`st_distance` both ways), if within ``max_distance``; with its selector on that
+    frame and that distance. None when none is."""
+    options = [(min(st_distance(marker, m, periodic), st_distance(m, marker, periodic)), selector, m)
+               for selector, m in ml.model_selectors(markers) if m.label == marker.label and m.closed == marker.closed]
     if not options:
         return None
     distance, selector, found = min(options, key=lambda o: o[0])
     return (selector, found, distance) if distance <= max_distance else None
+
+
+def piece_on(marker: MarkerCurve, piece: MarkerCurve, periodic: tuple[bool, bool] = (False, False),
+             n: int | None = None) -> tuple[int, int] | None:
+    """Where a border marker ``piece`` (another frame's) lies along ``marker`` when it is only
+    a piece of it (the rest hidden there): the index range (lo, hi) of ``marker``'s samples
+    (``marker_polyline``'s, or ``n`` uniform in t) whose st is nearest the piece's two ends;
+    None when the piece covers (nearly) all of it or holds it. A border is a fixed curve on
+    the surface (u or v constant), so its st names the same surface point on every frame."""
+    if marker.closed or piece.closed:
+        return None
+    n = n or 32 * marker.n_control
+    if st_distance(piece, marker, periodic) >= st_distance(marker, piece, periodic):
+        return None  # the piece holds the marker (or is it): the whole of it is carried
+    st = _unit_circle_st(marker.evaluate_st(np.linspace(0.0, 1.0, n)), periodic)
+    ends = _unit_circle_st(piece.evaluate_st(np.array([0.0, 1.0])), periodic)
+    lo, hi = sorted(int(i) for i in cKDTree(st).query(ends)[1])
+    return (lo, hi) if hi - lo < PIECE * (n - 1) else None
 
 
 def match_samples(before: np.ndarray, after: np.ndarray, closed: bool) -> np.ndarray:
@@ -246,7 +263,7 @@ def carry_markers(shot, cache, key: int, frames: list[int], *, replace: bool = F
             claims = _claims(carried[w.name], markers, periodic)
             rivals = _rivals(stage, w, frame, carried[w.name])
             for item in carried[w.name]:
-                _carry_one(stage, item, key, frame, all_frames, coverage, cost, claims[item.name], rivals,
+                _carry_one(stage, item, key, frame, all_frames, coverage, cost, claims[item.name], rivals, periodic,
                            prefer=_stroke_preference(stage, item.path, shot.param_value(trace, trace.type.param("prefer"),
                                                                                          frame)),
                            replace=replace, min_found=min_found, say=say, **options)
@@ -290,7 +307,7 @@ def _rivals(stage, w, frame: int, items: list[_Carried]) -> dict[str, list[tuple
 
 
 def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage, cost,
-               matches: list, rivals: dict, *, replace: bool, min_found: float, say, **trace_options) -> None:
+               matches: list, rivals: dict, periodic, *, replace: bool, min_found: float, say, **trace_options) -> None:
     """Carry one key stroke and its pairs to one frame (see the module's steps)."""
     from pxr import UsdGeom
 
@@ -310,9 +327,16 @@ def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage
         found, why = None, f"{found[0]} is paired by hand there ({', '.join(hand)})"
     if found is not None:
         selector, there, _ = found
+        before, points = marker_polyline(marker), item.xy
+        piece = piece_on(marker, there, periodic) if marker.label.startswith("border") else None
+        if piece is not None:  # only a piece of K's border shows here: carry the stroke's part along it
+            points = _resample(points, 1.0, item.closed)  # densely, so that a short piece keeps points
+            nearest = cKDTree(before).query(points)[1]
+            points = points[(nearest >= piece[0]) & (nearest <= piece[1])]
+            before = before[piece[0]:piece[1] + 1]
         guess = None
-        for across in CANDIDATES:
-            rough = carry_points(item.xy, marker_polyline(marker), marker_polyline(there), marker.closed, across=across)
+        for across in CANDIDATES if len(points) >= 2 else ():
+            rough = carry_points(points, before, marker_polyline(there), marker.closed, across=across)
             rough = _resample(rough, STROKE_SPACING, item.closed)
             snapped = snap_stroke(coverage, rough, item.closed, rough, cost=cost, keep_gaps=True, **trace_options)
             if snapped is not None and (guess is None or (snapped.found, -snapped.mean_shift) > (guess.found, -guess.mean_shift)):

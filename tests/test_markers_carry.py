@@ -14,7 +14,7 @@ from test_markers_auto import _edge_distances
 from celtex.graph.cli import main
 from celtex.nodes import markers_layer as ml
 from celtex.nodes.curves import MarkerCurve
-from celtex.nodes.markers_carry import carry_points, corresponding_marker, match_samples
+from celtex.nodes.markers_carry import carry_points, corresponding_marker, match_samples, piece_on
 
 
 def circle(centre, radius, n=400, start=0.0, direction=1):
@@ -70,8 +70,16 @@ def test_the_marker_on_another_frame_is_the_one_nearest_on_the_surface_not_the_s
     selector, marker, distance = corresponding_marker(key, other)
     assert selector == "border:u0:1" and marker is other[1] and distance < 0.01  # the shorter piece: the same part
     assert corresponding_marker(_border(0.0, 0.2, 0.0), [other[1]]) is None  # 0.4 away in v: none is it
-    fragment = _border(0.8, 0.84, 120.0)  # on the key's stretch, a tenth as long: a piece split off
-    assert corresponding_marker(key, [fragment]) is None and corresponding_marker(key, [fragment, other[1]])[1] is other[1]
+    fragment = _border(0.8, 0.84, 120.0)  # a piece of the key's border, the rest hidden on the frame
+    assert corresponding_marker(key, [fragment, other[0]])[1] is fragment
+
+
+def test_where_only_a_piece_of_the_key_s_border_shows_only_the_stroke_along_it_is_carried():
+    key, piece = _border(0.2, 0.8, 100.0), _border(0.5, 0.65, 140.0)  # v 0.5-0.65 of 0.2-0.8 visible
+    lo, hi = piece_on(key, piece, n=601)
+    v = key.evaluate_st(np.linspace(0.0, 1.0, 601))[:, 1]
+    assert abs(v[lo] - 0.5) < 0.002 and abs(v[hi] - 0.65) < 0.002  # measured 0.0000, 0.0002
+    assert piece_on(piece, key) is None and piece_on(key, key) is None  # it holds the marker, or is it
 
 
 def test_two_key_pieces_that_are_one_marker_on_the_frame_give_it_to_the_piece_covering_most_of_it():
