@@ -137,7 +137,7 @@ def test_carry_moves_the_key_s_stroke_to_every_frame_and_the_render_sits_on_the_
         assert line.endswith(f"; {made}"), line
     distances = _edge_distances(keyed_ball)
     print("mean distance of the alpha edge to the designed outline per frame (px):", np.round(distances, 3))
-    assert max(distances) < 1.0, distances  # the bound; measured 0.16-0.27 px over frames 1-12
+    assert max(distances) < 1.0, distances  # the bound; measured 0.14-0.26 px over frames 1-12
 
 
 def test_a_carried_frame_edited_by_hand_becomes_a_key_and_only_replace_overwrites_it(keyed_ball, capsys):
@@ -194,7 +194,7 @@ def test_a_stroke_carried_from_an_auto_guess_follows_the_marker_when_nothing_is_
         assert ml.frame_origin(stroke, frame) == (ml.CARRIED, 1)
         xy = np.asarray(UsdGeom.BasisCurves(stroke).GetPointsAttr().Get(frame), float)[:, :2]
         off = cKDTree(make_shot.outline(frame, n=4000)).query(xy)[0]
-        assert off.mean() < 1.0, (frame, off.mean())  # on the drawn line: measured 0.3-0.4 px
+        assert off.mean() < 1.0, (frame, off.mean())  # on the drawn line: measured 0.18-0.21 px
     assert [p.name for p in ml.read_pairs(stage, "/Markers/Pairs", 5)] == []  # not carried there: no pair
 
 
