@@ -29,7 +29,7 @@ def test_samples_of_a_moved_loop_are_matched_whatever_its_start_and_direction(di
     before = circle((0.0, 0.0), 30.0) * [1.0, 0.6]  # an ellipse: every start is told apart
     after = circle((0.0, 0.0), 30.0, start=1.3, direction=direction) * [1.0, 0.6] + [200.0, -50.0]
     order = match_samples(before, after, closed=True)
-    assert np.abs(after[order] - [200.0, -50.0] - before).max() < 0.3  # measured 0.24 px (400 samples of 188 px)
+    assert np.abs(after[order] - [200.0, -50.0] - before).max() < 0.3  # measured 0.11 px (400 samples round 153 px: 0.4 px apart)
 
 
 def test_an_open_curve_read_the_other_way_is_matched_reversed():
@@ -44,9 +44,9 @@ def test_a_stroke_keeps_its_offset_from_a_moving_marker_in_the_curve_s_own_frame
     stroke = circle((100.0, 100.0), 34.0, n=24)
     carried = carry_points(stroke, circle((100.0, 100.0), 30.0), circle((250.0, 80.0), 45.0, start=2.0), closed=True)
     radius = np.hypot(*(carried - [250.0, 80.0]).T)
-    assert np.abs(radius - 49.0).max() < 0.1  # measured 0.02 px
+    assert np.abs(radius - 49.0).max() < 0.1  # measured 0.001 px
     angles = np.arctan2(*(carried - [250.0, 80.0]).T[::-1]), np.arctan2(*(stroke - [100.0, 100.0]).T[::-1])
-    assert np.abs(np.angle(np.exp(1j * (angles[0] - angles[1])))).max() < 0.02  # same place round: measured 0.005 rad
+    assert np.abs(np.angle(np.exp(1j * (angles[0] - angles[1])))).max() < 0.02  # same place round: measured 0.002 rad
     laid = carry_points(stroke, circle((100.0, 100.0), 30.0), circle((250.0, 80.0), 45.0), closed=True, across=0.0)
     assert np.abs(np.hypot(*(laid - [250.0, 80.0]).T) - 45.0).max() < 0.1
 
