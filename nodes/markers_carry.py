@@ -71,8 +71,13 @@ CANDIDATES = (1.0, 0.0)
 #: short pieces beside a long one).
 MAX_ST_DISTANCE = 0.1
 #: A border piece on F covering less than this share of K's marker carries only the part of
-#: K's stroke along that piece (:func:`piece_on`).
+#: K's stroke along that piece (:func:`piece_on`) ...
 PIECE = 0.9
+#: ... if it is at least this long (px). On the carpet shot the 12-14 px pieces of a side
+#: border left at the head carried a stroke of two or three points, which snapped onto
+#: whichever of the lines meeting there was nearest: one of three onto the wrong one, pulling
+#: the texture 20 px (the frame's edge 2.6 px mean off the outline instead of 0.4).
+MIN_PIECE = 20.0
 
 
 def _unit_circle_st(st: np.ndarray, periodic: tuple[bool, bool]) -> np.ndarray:
@@ -163,17 +168,21 @@ def _frames(xy: np.ndarray, closed: bool) -> tuple[np.ndarray, np.ndarray]:
 
 
 def carry_points(points: np.ndarray, before: np.ndarray, after: np.ndarray, closed: bool, *,
-                 across: float = 1.0, spacing: float = SAMPLE_SPACING) -> np.ndarray:
+                 across: float = 1.0, reverse: bool | None = None, spacing: float = SAMPLE_SPACING) -> np.ndarray:
     """Move a stroke's points (M, 2) drawn against a model marker's curve ``before`` (a dense
     polyline on the key frame) to where the same marker's curve ``after`` (on another frame)
     puts them: each point's nearest place on ``before`` maps to the matched place on
-    ``after`` (:func:`match_samples`), its offset from there kept in the curve's own tangent
+    ``after`` (:func:`match_samples`, or for an open curve whose direction is known, read
+    forwards or, ``reverse``, backwards), its offset from there kept in the curve's own tangent
     and normal directions; the normal part scaled by ``across`` (0: laid on the curve)."""
     length = float(np.linalg.norm(np.diff(np.concatenate([before, before[:1]]) if closed else before, axis=0),
                                   axis=1).sum())
     count = max(int(np.ceil(length / spacing)), 16)
     a, b = _resample(before, spacing, closed, count=count), _resample(after, spacing, closed, count=count)
-    b = b[match_samples(a, b, closed)]
+    if closed or reverse is None:
+        b = b[match_samples(a, b, closed)]
+    elif reverse:
+        b = b[::-1]
     (ta, na), (tb, nb) = _frames(a, closed), _frames(b, closed)
     k = cKDTree(a).query(points)[1]
     offset = points - a[k]
@@ -272,6 +281,19 @@ def carry_markers(shot, cache, key: int, frames: list[int], *, replace: bool = F
     return path
 
 
+def _reversed(marker: MarkerCurve, there: MarkerCurve, piece: tuple[int, int] | None, periodic) -> bool | None:
+    """Whether the open border ``there`` runs the other way from ``marker`` (or from its
+    samples ``piece``), told by st: its start lies nearer the other's end on the surface.
+    None for a closed one (its start and direction come from :func:`match_samples`)."""
+    if marker.closed:
+        return None
+    n = 32 * marker.n_control
+    lo, hi = piece if piece is not None else (0, n - 1)
+    ends = _unit_circle_st(marker.evaluate_st(np.array([lo, hi]) / (n - 1)), periodic)
+    start = _unit_circle_st(there.evaluate_st(np.array([0.0])), periodic)[0]
+    return bool(np.linalg.norm(start - ends[1]) < np.linalg.norm(start - ends[0]))
+
+
 def _claims(items: list[_Carried], markers: list[MarkerCurve], periodic) -> dict[str, list]:
     """Per key stroke, the frame's marker of each of its pairs (:func:`corresponding_marker`),
     None where there is none. Where the key's pairs pair two markers that are one on this
@@ -325,18 +347,22 @@ def _carry_one(stage, item: _Carried, key: int, frame: int, all_frames, coverage
     hand = [path for path, made in rivals.get(found[0], []) if made == ml.HAND] if found is not None else []
     if hand:
         found, why = None, f"{found[0]} is paired by hand there ({', '.join(hand)})"
+    piece = piece_on(marker, found[1], periodic) if found is not None and marker.label.startswith("border") else None
+    if piece is not None and found[1].length() < MIN_PIECE:
+        found, why = None, (f"only a {found[1].length():.0f} px piece of frame {key}'s {spec.model} shows here "
+                            f"({found[0]}), too short to carry a stroke onto")
     if found is not None:
         selector, there, _ = found
         before, points = marker_polyline(marker), item.xy
-        piece = piece_on(marker, there, periodic) if marker.label.startswith("border") else None
         if piece is not None:  # only a piece of K's border shows here: carry the stroke's part along it
             points = _resample(points, 1.0, item.closed)  # densely, so that a short piece keeps points
             nearest = cKDTree(before).query(points)[1]
             points = points[(nearest >= piece[0]) & (nearest <= piece[1])]
             before = before[piece[0]:piece[1] + 1]
+        reverse = _reversed(marker, there, piece, periodic) if marker.label.startswith("border") else None
         guess = None
         for across in CANDIDATES if len(points) >= 2 else ():
-            rough = carry_points(points, before, marker_polyline(there), marker.closed, across=across)
+            rough = carry_points(points, before, marker_polyline(there), marker.closed, across=across, reverse=reverse)
             rough = _resample(rough, STROKE_SPACING, item.closed)
             snapped = snap_stroke(coverage, rough, item.closed, rough, cost=cost, keep_gaps=True, **trace_options)
             if snapped is not None and (guess is None or (snapped.found, -snapped.mean_shift) > (guess.found, -guess.mean_shift)):
