@@ -10,7 +10,8 @@ bench_*.py, each as a separate Python process so that no measurement inherits an
 caches, compiled shaders or memory. It prints the report and writes it, with the raw
 results (results.json), the plots and the quality pictures, to bench/results/.
 ``--quick`` runs one repeat of each timing (for trying the runner out). A full run takes
-about 10 minutes on a 2-core machine.
+about 10 minutes on a 2-core machine, and bench_markers_auto.py (markers rebuilt on the three
+sample shots three ways, each rendered) about 15 more.
 """
 
 from __future__ import annotations
