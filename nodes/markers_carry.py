@@ -12,17 +12,20 @@ snaps them on (§4.4). Per stroke and frame:
    from frame to frame, but a border or a silhouette keeps to its part of the model. Where
    only a piece of K's border shows on F (the rest hidden), only the part of the stroke along
    that piece is carried (:func:`piece_on`: a border is a fixed curve of the surface, so st
-   tells which part).
-   Where two of the key's pairs find the same marker (a border in two pieces on K, in one on
-   F), the pair whose marker covers it most nearly keeps it (:func:`_claims`);
+   tells which part). Where two of the key's pairs find the same marker (a border in two
+   pieces on K, in one on F), the pair whose marker covers it most nearly keeps it
+   (:func:`_claims`); a marker a hand-drawn stroke pairs on F is never taken, and a tool's
+   guess on the marker taken steps aside (:func:`_rivals`);
 2. **the marker's motion** — both curves are sampled evenly by arc length and matched sample to
    sample (:func:`match_samples`: the direction and, closed, the starting point that bring the
-   two shapes, centred, closest: a least-squares fit over every cyclic shift, by FFT);
+   two shapes, centred, closest: a least-squares fit over every cyclic shift, by FFT; a
+   border's direction is told by st instead, :func:`_reversed`);
 3. **the stroke's points** (:func:`carry_points`) — each point is put at its nearest sample of
    K's marker, plus its offset from it in the curve's own frame (along the tangent, along the
    normal), and goes to the matched sample of F's marker plus the same offset in F's frame: a
    stroke drawn 3 px outside the model's silhouette stays 3 px outside it, and one reaching
-   past a border's end reaches past it as far;
+   past a border's end reaches past it as far. The stroke laid on F's marker (no offset
+   across) is tried too, and the one that snaps onto more ink kept (:data:`CANDIDATES`);
 4. **snapped** onto F's ink by the trace stage (:func:`~celtex.nodes.markers_auto.snap_stroke`,
    the trace node's options on F, widening its reach as ``auto`` does), kept from the first
    stretch on ink to the last (the unsnapped ends of an open stroke are the feature hidden or
