@@ -33,7 +33,7 @@ from celtex.nodes.imageio import read_image, write_exr
 from celtex.nodes.kinds import MESH_OVER, TEXTURE
 from celtex.nodes.mesh import TriMesh
 from celtex.nodes.node_io import shot_camera, shot_mesh
-from celtex.nodes.render import read_colour_image, stage_with_warp
+from celtex.nodes.render import WARPED_MODEL_PARAMS, read_colour_image, stage_with_warp
 from celtex.nodes.uv_render import rasterize, render_uv_image
 
 
@@ -106,9 +106,7 @@ class AcquireNode(NodeType):
     environment = (OCIO_CONFIG,)
     inputs = (Input("mesh", MESH_OVER, "the warped mesh layer from warp (the model warped onto the photograph)"),)
     params = (
-        Param("model", "prim", None, "the UsdGeom.Mesh the warp moved"),
-        Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
-        Param("st_primvar", "token", "st", "the mesh's texture-coordinate primvar", animatable=False),
+        *WARPED_MODEL_PARAMS,
         Param("photo", "asset", "", "the photograph (the shot's resolution), its colour space from the file"),
         Param("photo_colourspace", "string", "auto",
               "the photograph's colour space: auto (what the file declares, as the render reads a texture) or an "

@@ -49,7 +49,7 @@ from celtex.nodes.imageio import ImageReadError, read_image, write_exr
 from celtex.nodes.kinds import AOVS, BEAUTY, MESH_OVER, STMAP
 from celtex.nodes.mesh import TriMesh, weld_points
 from celtex.nodes.node_io import shot_camera, shot_mesh
-from celtex.nodes.render import stage_with_warp
+from celtex.nodes.render import WARPED_MODEL_PARAMS, stage_with_warp
 from celtex.nodes.uv_render import rasterize
 
 AOV_CHANNELS = ("A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "st.s", "st.t", "id")
@@ -129,11 +129,6 @@ def data_passes(mesh: TriMesh, camera: Camera, coverage: np.ndarray, *, layer_id
 
 _WARPED_MODEL_INPUTS = (Input("mesh", MESH_OVER, "the warped mesh layer from warp (an over of the model's points)"),
                         Input("beauty", BEAUTY, "the render of that mesh, whose A is the passes' coverage"))
-_WARPED_MODEL_PARAMS = (
-    Param("model", "prim", None, "the UsdGeom.Mesh the warp moved"),
-    Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
-    Param("st_primvar", "token", "st", "the mesh's texture-coordinate primvar", animatable=False),
-)
 
 
 def _warped_model(ctx) -> tuple[TriMesh, Camera, np.ndarray]:
@@ -159,7 +154,7 @@ class StMapNode(NodeType):
     version = 1
     doc = "The warped model's texture coordinates per pixel (R = s, G = t, A = coverage) for a compositor's STMap."
     inputs = _WARPED_MODEL_INPUTS
-    params = _WARPED_MODEL_PARAMS
+    params = WARPED_MODEL_PARAMS
     outputs = (Output("stmap", STMAP, "R = s, G = t, B = 0, A = coverage, float, data (schemas/files/stmap.md)"),)
 
     def compute(self, ctx) -> None:
@@ -176,7 +171,7 @@ class AovsNode(NodeType):
     version = 1
     doc = "The warped model's data passes (N, P in camera space, st, Z, id, A) as named EXR layers (§9.1)."
     inputs = _WARPED_MODEL_INPUTS
-    params = (*_WARPED_MODEL_PARAMS,
+    params = (*WARPED_MODEL_PARAMS,
               Param("layer_id", "int", 1, "the id written where this layer is seen (0 is the background)",
                     range=(1, (1 << 24) - 1), animatable=False))
     outputs = (Output("aovs", AOVS, "A, Z, N.*, P.* (camera space), st.s, st.t, id, float (schemas/files/aovs.md)"),)

@@ -373,6 +373,14 @@ def stage_with_warp(shot_stage, warp_layer_path):
     return Usd.Stage.OpenMasked(root, shot_stage.GetPopulationMask())
 
 
+#: The parameters of a node that reads the warped model (render, and the passes drawn from it).
+WARPED_MODEL_PARAMS = (
+    Param("model", "prim", None, "the UsdGeom.Mesh the warp moved"),
+    Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
+    Param("st_primvar", "token", "st", "the mesh's texture-coordinate primvar", animatable=False),
+)
+
+
 class RenderNode(NodeType):
     """Step (e): the warped model rendered with its texture (§3e), one node per layer (§7)."""
 
@@ -382,9 +390,7 @@ class RenderNode(NodeType):
     environment = (OCIO_CONFIG,)
     inputs = (Input("mesh", MESH_OVER, "the warped mesh layer from warp (an over of the model's points)"),)
     params = (
-        Param("model", "prim", None, "the UsdGeom.Mesh the warp moved"),
-        Param("camera", "prim", None, "the shot's UsdGeom.Camera"),
-        Param("st_primvar", "token", "st", "the mesh's texture-coordinate primvar", animatable=False),
+        *WARPED_MODEL_PARAMS,
         Param("texture", "asset", "", "the texture image; st (0, 0) is its bottom-left corner"),
         Param("texture_colourspace", "string", "auto",
               "the texture's colour space: auto (what the file declares; untagged 8/16-bit sRGB, untagged "
