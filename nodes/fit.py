@@ -245,7 +245,11 @@ def _companion_refinement(ctrl_xy, t, closed, n_ctrl, values, wrap, fitted) -> f
     finer_values = bspline.evaluate(finer, t, closed=closed, shift=shift)
     speed = bspline.evaluate(finer, t, closed=closed, shift=shift, derivative=1)
     speed2 = np.einsum("ij,ij->i", speed, speed)
-    floor = 1e-12 * max(float(np.median(speed2)), 1e-300)
+    # below the floor a companion does not move along t: relative to its typical speed, and
+    # to its size, so that a constant companion (speed all rounding noise) shifts by nothing
+    # rather than by noise over noise
+    scale = max(float(np.abs(values).max()), 1.0)
+    floor = max(1e-12 * float(np.median(speed2)), (1e-9 * scale) ** 2)
     dt = np.einsum("ij,ij->i", coarse_values - finer_values, speed) / np.maximum(speed2, floor)
     image_speed = np.linalg.norm(bspline.evaluate(ctrl_xy, t, closed=closed, derivative=1), axis=1)
     return float(np.sqrt(np.mean((dt * image_speed) ** 2)))

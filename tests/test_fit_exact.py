@@ -144,3 +144,15 @@ def test_a_tiny_loop_drawn_twice_is_parameterized_by_its_raw_points():
     fit = fit_points(twice, closed=True)
     np.testing.assert_allclose(fit.t, np.arange(10) / 10, atol=1e-9)  # measured 4e-16: equal chords
     assert fit.max_error <= 1.0  # measured 0.71 px
+
+
+def test_a_constant_companion_moves_nowhere_and_costs_no_control_points():
+    # a surface point that does not move along the curve (a constant st or P) has nothing to
+    # represent: before its speed floor was set by its size, rounding noise over rounding noise
+    # reported 190 px (st) and 6.3 px (P) and raised 7 control points to 21 and 48
+    th = np.linspace(0, 1.4 * np.pi, 400)
+    pts = np.round(np.c_[200 + 120 * np.cos(th), 200 + 120 * np.sin(th)] * 4) / 4
+    alone = fit_points(pts)
+    for constant in ([0.5, 0.25], [1.0, 2.0, 3.0], [0.0, 0.0]):
+        fit = fit_points(pts, companions=[np.tile(constant, (len(pts), 1))])
+        assert fit.ctrl.shape == alone.ctrl.shape and fit.companion_errors[0] < 1e-6, (constant, fit.companion_errors)
