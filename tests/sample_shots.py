@@ -20,6 +20,19 @@ def copy_sample_shot(name: str, dest: Path) -> Path:
     return copy_shot(SAMPLE_SHOTS / name / "shot.usda", dest / name)
 
 
+def clear_markers(shot: Path) -> Path:
+    """Remove every stroke and pair from a shot copy's markers.usda (a shot as a user starts
+    it); the shot layer."""
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
+    for scope in ("/Markers/Strokes", "/Markers/Pairs"):
+        for child in stage.GetPrimAtPath(scope).GetChildren():
+            stage.RemovePrim(child.GetPath())
+    stage.GetRootLayer().Save()
+    return shot
+
+
 def load_design(name: str):
     """The shot's ``make_shot.py`` (its designed drawings are the tests' independent truth),
     loaded under its own module name so several shots' designs can be used side by side."""

@@ -7,7 +7,7 @@ import pytest
 from pxr import Usd, UsdGeom
 from scipy.spatial import cKDTree
 
-from sample_shots import copy_sample_shot
+from sample_shots import clear_markers, copy_sample_shot
 from test_ball_shot import alpha_edge, make_shot
 
 from celtex.graph.cache import Cache
@@ -63,13 +63,7 @@ def test_no_ink_near_the_marker_gives_no_stroke():
 @pytest.fixture
 def bare_ball(tmp_path) -> Path:
     """A copy of the ball shot whose markers.usda has no strokes and no pairs."""
-    shot = copy_sample_shot("ball", tmp_path)
-    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
-    for scope in ("/Markers/Strokes", "/Markers/Pairs"):
-        for child in stage.GetPrimAtPath(scope).GetChildren():
-            stage.RemovePrim(child.GetPath())
-    stage.GetRootLayer().Save()
-    return shot
+    return clear_markers(copy_sample_shot("ball", tmp_path))
 
 
 def _edge_distances(shot: Path) -> list[float]:

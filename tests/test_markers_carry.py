@@ -8,7 +8,7 @@ import pytest
 from pxr import Usd, UsdGeom
 from scipy.spatial import cKDTree
 
-from sample_shots import copy_sample_shot
+from sample_shots import clear_markers, copy_sample_shot
 from test_markers_auto import _edge_distances
 
 from celtex.graph.cli import main
@@ -179,12 +179,7 @@ def test_a_stroke_carried_from_an_auto_guess_follows_the_marker_when_nothing_is_
     (its origin stays auto), each carried frame sits on that frame's drawn outline."""
     from test_markers_auto import make_shot
 
-    shot = copy_sample_shot("ball", tmp_path)
-    stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
-    for scope in ("/Markers/Strokes", "/Markers/Pairs"):
-        for child in stage.GetPrimAtPath(scope).GetChildren():
-            stage.RemovePrim(child.GetPath())
-    stage.GetRootLayer().Save()
+    shot = clear_markers(copy_sample_shot("ball", tmp_path))
     assert main(["markers", "auto", str(shot), "--frames", "1"]) == 0
     assert main(["markers", "carry", str(shot), "--from", "1", "--to", "2-4"]) == 0
     stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
@@ -207,10 +202,7 @@ def test_a_carried_stroke_displaces_a_tool_s_guess_on_its_marker_but_never_a_han
     shot = copy_sample_shot("ball", tmp_path)
     stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
     hand_1 = np.asarray(UsdGeom.BasisCurves.Get(stage, "/Markers/Strokes/outline").GetPointsAttr().Get(1))[:, :2]
-    for scope in ("/Markers/Strokes", "/Markers/Pairs"):
-        for child in stage.GetPrimAtPath(scope).GetChildren():
-            stage.RemovePrim(child.GetPath())
-    stage.GetRootLayer().Save()
+    clear_markers(shot)
     assert main(["markers", "auto", str(shot), "--frames", "1-3"]) == 0
     stage = Usd.Stage.Open(str(shot.parent / "markers.usda"))
     frames = list(range(1, 13))
