@@ -189,23 +189,27 @@ def warp_figures(shot: Path, frame: int, cache: Path, *, exact: bool) -> tuple[f
     pairs = frame_markers(stage, specs, "/Markers/Pairs", frame, model_markers=model_markers, drawing_markers=drawing,
                           mesh=mesh, camera=camera, samples=256, periodic=periodic)
     length = float(np.linalg.norm(np.ptp(mesh.points, axis=0)))
-    warp = lambda xy, P: warp_screen_points(xy, P, pairs, reference_length=length, exact=exact)  # noqa: E731
+    samples = [p for p in pairs if isinstance(p, MarkerPairSamples)]
+    xy = camera.project(mesh.points)[0]
+    # every point asked about is warped in one call (the warp is pointwise for a given
+    # reference length, and each call solves the exact stage's correction again): each
+    # pair's samples, the model markers' own points halfway between them, the mesh's vertices
+    mids = [(0.5 * (p.model_xy[1:] + p.model_xy[:-1]), 0.5 * (p.model_P[1:] + p.model_P[:-1])) for p in samples]
+    queries = [(p.model_xy, p.model_P) for p in samples] + mids + [(xy, mesh.points)]
+    warped = np.split(warp_screen_points(np.concatenate([q[0] for q in queries]), np.concatenate([q[1] for q in queries]),
+                                         pairs, reference_length=length, exact=exact),
+                      np.cumsum([len(q[0]) for q in queries])[:-1])
+    at_pairs, at_mids, at_vertices = warped[:len(samples)], warped[len(samples):-1], warped[-1]
     # samples that two pairs share (a silhouette ending on a border) are no target when their
     # drawings disagree: the node says so (warp_exact.conflicts), and they are left out here
-    shared = cKDTree(np.concatenate([p.model_P for p in pairs if isinstance(p, MarkerPairSamples)]))
+    shared = cKDTree(np.concatenate([p.model_P for p in samples]))
     at_samples, along = 0.0, 0.0
-    for pair in pairs:
-        if not isinstance(pair, MarkerPairSamples):
-            continue
-        q = warp(pair.model_xy, pair.model_P)
+    for pair, q, q_mid in zip(samples, at_pairs, at_mids):
         alone = np.array([len(n) == 1 for n in shared.query_ball_point(pair.model_P, 1e-6 * 0.25 * length)])
         at_samples = max(at_samples, float(np.linalg.norm(q - pair.drawing_xy, axis=1)[alone].max()))
-        # halfway between successive samples: the model marker's own points there
-        mid_xy, mid_P = 0.5 * (pair.model_xy[1:] + pair.model_xy[:-1]), 0.5 * (pair.model_P[1:] + pair.model_P[:-1])
         dense = np.vstack([pair.drawing_xy, pair.drawing_xy[:1]]) if pair.closed else pair.drawing_xy
-        along = max(along, float(cKDTree(_densified(dense)).query(warp(mid_xy, mid_P))[0].max()))
-    xy = camera.project(mesh.points)[0]
-    flips = flipped_triangles(mesh.points, mesh.triangles, xy, warp(xy, mesh.points), camera.camera_to_world[:3, 3])
+        along = max(along, float(cKDTree(_densified(dense)).query(q_mid)[0].max()))
+    flips = flipped_triangles(mesh.points, mesh.triangles, xy, at_vertices, camera.camera_to_world[:3, 3])
     return at_samples, along, flips
 
 

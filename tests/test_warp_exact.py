@@ -102,14 +102,14 @@ def test_the_model_markers_land_on_the_drawing_markers_between_samples_too(extra
     """Dense points along each model marker (2001 a curve, not the 256 samples) warped: their
     distance to the drawing marker."""
     camera, mesh, _, pairs, curves = carpet_scene(extras)
+    xys = [camera.project(curve.P)[0] for curve, _ in curves]
+    ends = np.cumsum([len(xy) for xy in xys])[:-1]
     errors = {}
-    for exact in (False, True):
-        worst = 0.0
-        for curve, drawing in curves:
-            xy = camera.project(curve.P)[0]
-            q = warp_screen_points(xy, curve.P, pairs, reference_length=mesh.diagonal, exact=exact)
-            worst = max(worst, distance_to_polyline(q, drawing(xy), curve.closed)[20:-20].max())
-        errors[exact] = worst
+    for exact in (False, True):  # every curve's points in one call: each call solves the correction again
+        warped = np.split(warp_screen_points(np.concatenate(xys), np.concatenate([c.P for c, _ in curves]), pairs,
+                                             reference_length=mesh.diagonal, exact=exact), ends)
+        errors[exact] = max(distance_to_polyline(q, drawing(xy), curve.closed)[20:-20].max()
+                            for q, xy, (curve, drawing) in zip(warped, xys, curves))
     print(f"{extras} extra: farthest dense point from its drawing marker, eq. (4) {errors[False]:.3f} px, "
           f"exact {errors[True]:.3f} px")
     assert errors[True] < 0.1  # measured 0.048 (0 extra), 0.066 (3 extra): the 0.1 px target

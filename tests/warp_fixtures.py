@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from celtex.nodes.camera import Camera, look_at_camera
 from celtex.nodes.warp_equations import MarkerPairSamples
@@ -209,17 +210,28 @@ def squash(camera: Camera, sx: float = 1.25, sy: float = 0.75, centre=(0.0, 0.0,
 
 
 def distance_to_polyline(points: np.ndarray, polyline: np.ndarray, closed: bool) -> np.ndarray:
-    """Euclidean distance from each point to a polyline (independent of the warp's code)."""
+    """Euclidean distance from each point to a polyline (independent of the warp's code).
+
+    Exact, without trying every segment: a segment nearer than the nearest vertex (at d0)
+    has an end within d0 + the longest segment's length, so only segments ending at the
+    vertices in that ball are measured."""
     if closed:
         polyline = np.vstack([polyline, polyline[:1]])
     a, b = polyline[:-1], polyline[1:]
     ab = b - a
+    tree = cKDTree(polyline)
+    d0 = tree.query(points)[0]
+    near = tree.query_ball_point(points, d0 + np.linalg.norm(ab, axis=1).max() + 1e-9)
+    point = np.repeat(np.arange(len(points)), [len(n) for n in near])
+    vertex = np.concatenate([np.asarray(n, dtype=int) for n in near])
+    point, segment = np.concatenate([point, point]), np.concatenate([vertex - 1, vertex])  # the segments at each vertex
+    keep = (segment >= 0) & (segment < len(a))
+    point, segment = point[keep], segment[keep]
+    length2 = np.maximum(np.einsum("nc,nc->n", ab, ab), 1e-300)[segment]  # a repeated vertex: t = 0
+    t = np.clip(np.einsum("nc,nc->n", points[point] - a[segment], ab[segment]) / length2, 0, 1)
+    d = np.linalg.norm(points[point] - (a[segment] + t[:, None] * ab[segment]), axis=1)
     best = np.full(len(points), np.inf)
-    for start in range(0, len(points), 256):
-        p = points[start:start + 256, None, :]
-        t = np.clip(np.einsum("nkc,kc->nk", p - a, ab) / np.einsum("kc,kc->k", ab, ab), 0, 1)
-        d = np.linalg.norm(p - (a + t[..., None] * ab), axis=2).min(axis=1)
-        best[start:start + 256] = d
+    np.minimum.at(best, point, d)
     return best
 
 
