@@ -232,11 +232,11 @@ def outline_cache(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name, frame, extras, bound", [
-    ("ball", 1, 0, 0.5),    # measured 0.15 (eq. (4) alone: 0.15)
-    ("ball", 1, 1, 0.5),    # measured 0.36 (0.48)
-    ("carpet", 7, 0, 0.5),  # measured 0.44 (0.96)
-    ("carpet", 7, 1, 0.5),  # measured 0.45 (0.95)
-    ("carpet", 7, 3, 0.5),  # measured 0.46 (0.97)
+    ("ball", 1, 0, 0.5),    # measured 0.160 (eq. (4) alone: 0.168)
+    ("ball", 1, 1, 0.5),    # measured 0.393 (0.541)
+    ("carpet", 7, 0, 0.5),  # measured 0.432 (0.940)
+    ("carpet", 7, 1, 0.5),  # measured 0.435 (0.925)
+    ("carpet", 7, 3, 0.5),  # measured 0.439 (0.949)
 ])
 def test_the_rendered_outline_lies_on_the_drawn_one_with_extra_markers(name, frame, extras, bound, outline_cache,
                                                                       tmp_path):
@@ -262,5 +262,5 @@ def test_with_three_extra_markers_on_the_ball_the_outline_improves_but_stays_off
     edges = {exact: edge_distance(rendered_shot("ball", tmp_path / str(exact), extras=3, exact=exact, frames=[1],
                                                 cache=outline_cache), "ball", 1) for exact in (False, True)}
     print(f"ball frame 1, 3 extra: alpha edge {edges[False]:.3f} px (eq. (4)), {edges[True]:.3f} px (exact)")
-    assert edges[True] < 0.9  # measured 0.80
-    assert edges[True] < 0.8 * edges[False]  # measured 1.23 for eq. (4) alone
+    assert edges[True] < 0.9  # measured 0.86
+    assert edges[True] < 0.8 * edges[False]  # measured 1.33 for eq. (4) alone
