@@ -306,6 +306,11 @@ def write_png8(path: str | Path, pixels: np.ndarray) -> None:
     if nchannels in (2, 4):
         spec.alpha_channel = nchannels - 1
         spec.attribute("oiio:UnassociatedAlpha", 1)
+    # zlib level 3 and libpng's "up" filter on every row (PNG_FILTER_UP): a 3840 x 1932
+    # contact sheet in 0.23 s and 442 KiB, where libpng's defaults (level 6, the best of
+    # five filters per row) took 1.0 s for 333 KiB; previews are looked at, not archived
+    spec.attribute("png:compressionLevel", 3)
+    spec.attribute("png:filter", 0x20)
     _write(path, spec, encoded, text_metadata=True)
 
 
