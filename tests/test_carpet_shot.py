@@ -1,9 +1,11 @@
 """The carpet sample shot end to end (paper §7, Figure 14): real nodes, real files.
 
-One render of the whole shot (12 frames, 480 x 360) from a clean cache serves every test;
-the truths are the shot's own design in sample_shots/carpet/make_shot.py — the ink
-centrelines of the drawn carpet and the features its model is built to show — not the
-code's output.
+One render from a clean cache (480 x 360) of the frames whose pictures the tests measure —
+the first, the last and the two where the head looks furthest round — serves every test;
+the marker pairs of every frame are checked on the model and drawing markers alone, pulled
+from the graph as `celtex markers` does. The truths are the shot's own design in
+sample_shots/carpet/make_shot.py — the ink centrelines of the drawn carpet and the features
+its model is built to show — not the code's output.
 """
 
 import contextlib
@@ -18,7 +20,7 @@ from scipy.spatial import cKDTree
 
 from celtex.graph.cache import Cache
 from celtex.graph.cli import main
-from celtex.graph.evaluate import make_plan
+from celtex.graph.evaluate import pull
 from celtex.graph.shot import load_shot
 from celtex.nodes.imageio import read_image
 from celtex.nodes.markers_layer import MARKERS_ROOT, read_markers, read_pairs, select_model_marker
@@ -32,26 +34,29 @@ make_shot = load_design("carpet")  # the shot's own design: the drawn carpet's i
 FRAMES = list(make_shot.FRAMES)
 
 
+RENDERED = [1, 7, 10, 12]  # the first and last frames, and the two where the head looks furthest round
+
+
 @pytest.fixture(scope="module")
 def rendered(tmp_path_factory):
-    """A copy of the carpet shot, its render layer also written per frame, rendered once from
-    a clean cache: (shot, --explain rows)."""
+    """A copy of the carpet shot, its render layer also written per frame, rendered on
+    :data:`RENDERED` from a clean cache: (shot, --explain rows)."""
     shot = copy_sample_shot("carpet", tmp_path_factory.mktemp("carpet"))
     add_output(shot, "Layer", "/Graph/Render.outputs:beauty", "render/layers/carpet.####.exr")
     out = shot.parent / "explain.txt"  # the CLI prints its explanation; a module fixture has no capsys
     with open(out, "w") as stream, contextlib.redirect_stdout(stream):
-        code = main(["render", str(shot), "--explain", "--quiet", "--workers", "2"])
+        code = main(["render", str(shot), "--frames", ",".join(map(str, RENDERED)), "--explain", "--quiet",
+                     "--workers", "2"])
     assert code == 0, out.read_text()
     rows = re.findall(r"^frame +(\d+) +/Graph/(\w+) +(\w+)", out.read_text(), flags=re.M)
     return shot, {(int(f), n): s for f, n, s in rows}
 
 
-def outputs(shot: Path, node: str, output: str, extension: str) -> dict[int, Path]:
-    """Each frame's cached file of one node output, found through the shot's plan keys."""
+def markers_files(shot: Path, node: str) -> dict[int, Path]:
+    """Each frame's markers layer made by ``node``, pulled through the shot's cache (computed
+    where the render did not reach)."""
     cache, loaded = Cache(shot.parent / ".celtex" / "cache"), load_shot(shot)
-    plan = make_plan(loaded, FRAMES, cache)
-    folder = cache.folder(loaded.nodes[node].type.name)
-    return {f: folder / f"{plan.keys[f][node]}.{output}.{extension}" for f in FRAMES}
+    return {f: pull(loaded, f, cache, [node])[0][node].files["markers"] for f in FRAMES}
 
 
 def test_first_and_last_frames_render_from_a_clean_cache(rendered):
@@ -73,8 +78,8 @@ def test_every_frames_marker_pairs_find_the_model_features_they_name(rendered):
     head, the fold over the head above the lip's foot."""
     shot, _ = rendered
     stage = Usd.Stage.Open(str(shot))
-    model_files = outputs(shot, "/Graph/Ghostbust", "markers", "usda")
-    drawing_files = outputs(shot, "/Graph/FitDrawing", "markers", "usda")
+    model_files = markers_files(shot, "/Graph/Ghostbust")
+    drawing_files = markers_files(shot, "/Graph/FitDrawing")
     for frame in FRAMES:
         markers = read_markers(Usd.Stage.Open(str(model_files[frame])), MARKERS_ROOT)
         drawn = {m.label for m in read_markers(Usd.Stage.Open(str(drawing_files[frame])), MARKERS_ROOT)}
@@ -114,7 +119,7 @@ def test_the_rendered_layers_alpha_edge_lies_on_that_frame_s_drawn_ink(rendered)
     the two where the head looks furthest round."""
     shot, _ = rendered
     scores = {}
-    for frame in (1, 7, 10, 12):
+    for frame in RENDERED:
         edge = alpha_edge(read_image(shot.parent / "render" / "layers" / f"carpet.{frame:04d}.exr").channel("A"))
         ink = np.concatenate([xy for xy, _ in make_shot.ink_lines(frame)])
         on_outline = ink[cKDTree(_designed_outline(frame)).query(ink)[0] < 1.5]
