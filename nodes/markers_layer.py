@@ -566,6 +566,25 @@ def on_border_length(marker: MarkerCurve, border: str, *, periodic: tuple[bool, 
     return float(steps[on[:-1] & on[1:]].sum())
 
 
+def edge_on_silhouettes(markers: Sequence[MarkerCurve], border: str, *,
+                        periodic: tuple[bool, bool] = (False, False)) -> list[MarkerCurve]:
+    """The silhouettes that answer to a border's name (``border:u0`` ...): those lying on it
+    along :data:`ON_BORDER_MIN_PX` or more (:func:`on_border_length`), the longest such
+    stretch first. A border seen edge-on is found as part of the outline, labelled a
+    silhouette."""
+    along = [(on_border_length(m, border, periodic=periodic), k) for k, m in enumerate(markers) if m.label == SILHOUETTE]
+    return [markers[k] for length, k in sorted(along, key=lambda a: -a[0]) if length >= ON_BORDER_MIN_PX]
+
+
+def border_aliases(markers: Sequence[MarkerCurve], *,
+                   periodic: tuple[bool, bool] = (False, False)) -> list[tuple[str, MarkerCurve]]:
+    """The border selectors that name silhouettes (:func:`edge_on_silhouettes`), as
+    :func:`select_model_marker` resolves them: each border's after the markers labelled with
+    it, e.g. ``border:v0:0`` for a silhouette when the frame has no marker labelled ``border:v0``."""
+    return [(f"{border}:{len(_ranked(markers, border)) + i}", m) for border in BORDER_LABELS
+            for i, m in enumerate(edge_on_silhouettes(markers, border, periodic=periodic))]
+
+
 def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: float, *,
                         periodic: tuple[bool, bool] = (False, False)) -> MarkerCurve:
     """The model marker a selector names: ``<label>[:<index>]``, index 0 being the longest
@@ -574,15 +593,12 @@ def select_model_marker(markers: Sequence[MarkerCurve], selector: str, frame: fl
     A border seen edge-on is found as part of the outline, labelled a silhouette; such a
     silhouette answers to the border's name too: after the markers labelled with the border
     (so their indices never change), a border selector counts the silhouettes that lie on
-    that border along :data:`ON_BORDER_MIN_PX` or more (:func:`on_border_length`), the
-    longest such stretch first. The pair's stroke then covers the stretch it runs along
-    (``celtex.nodes.warp_pairs``)."""
+    that border (:func:`edge_on_silhouettes`; every such name: :func:`border_aliases`). The
+    pair's stroke then covers the stretch it runs along (``celtex.nodes.warp_pairs``)."""
     label, _, index = selector.rpartition(":") if selector.rsplit(":", 1)[-1].isdigit() else (selector, "", "0")
     candidates = _ranked(markers, label)
     if label in BORDER_LABELS and int(index) >= len(candidates):
-        along = [(on_border_length(m, label, periodic=periodic), k) for k, m in enumerate(markers)
-                 if m.label == SILHOUETTE]
-        candidates += [markers[k] for length, k in sorted(along, key=lambda a: -a[0]) if length >= ON_BORDER_MIN_PX]
+        candidates += edge_on_silhouettes(markers, label, periodic=periodic)
     if int(index) >= len(candidates):
         found = ", ".join(sorted({m.label for m in markers})) or "none"
         raise BadInput(f"no model marker {selector!r} on frame {frame:g} ({len(candidates)} with label {label!r}; "

@@ -27,8 +27,8 @@ from celtex.nodes.contact_sheet import DRAWING_MARKER_COLOUR, MODEL_MARKER_COLOU
 from celtex.nodes.curves import MarkerCurve
 from celtex.nodes.imageio import read_image, write_png8
 from celtex.nodes.markers_layer import (
-    AUTO, CARRIED, HAND, PairSpec, frame_origin, model_selectors, read_marker_layer, read_pairs, read_strokes,
-    read_traces, read_unsnapped_segments,
+    AUTO, CARRIED, HAND, PairSpec, border_aliases, frame_origin, model_selectors, read_marker_layer, read_pairs,
+    read_strokes, read_traces, read_unsnapped_segments,
 )
 from celtex.nodes.node_io import open_layer_stage, shot_camera, shot_mesh
 from celtex.nodes.trace import TraceNode
@@ -60,6 +60,7 @@ class LayerView:
     pairs_scope: str
     model_node: str
     markers: list[tuple[str, MarkerCurve]] = field(default_factory=list)  # (selector, marker)
+    aliases: list[tuple[str, MarkerCurve]] = field(default_factory=list)  # border names silhouettes answer to
     pairs: list[PairView] = field(default_factory=list)
     problem: str | None = None  # the pairs could not be read at all
 
@@ -144,7 +145,8 @@ def frame_view(shot, cache, frame: int, *, warp: str | None = None) -> FrameView
         params = {p.name: shot.param_value(node, p, frame) for p in node.type.params}
         markers, periodic = read_marker_layer(entries[model_nodes[w]].files["markers"])
         name = w.rsplit("/", 2)[-2] if len(warps) > 1 else ""
-        layer = LayerView(w, name, params["pairs"], model_nodes[w], model_selectors(markers))
+        layer = LayerView(w, name, params["pairs"], model_nodes[w], model_selectors(markers),
+                          border_aliases(markers, periodic=periodic))
         try:
             specs = read_pairs(shot.stage, params["pairs"], frame)
             at_frame = SimpleNamespace(stage=lambda: shot.stage, frame=frame, resolution=shot.resolution)
@@ -201,8 +203,10 @@ def list_text(view: FrameView) -> str:
         if layer.markers:
             out.append(f"  {'selector':<16} {'kind':<14} {'shape':<7} {'length px':>9}  bounding box (x0, y0)-(x1, y1)")
         for selector, marker in layer.markers:
+            also = [alias for alias, m in layer.aliases if m is marker]
             out.append(f"  {selector:<16} {_kind(marker.label):<14} {'closed' if marker.closed else 'open':<7} "
-                       f"{marker.length():>9.1f}  {_box(marker_points(marker))}")
+                       f"{marker.length():>9.1f}  {_box(marker_points(marker))}"
+                       + (f"  also {', '.join(also)} (a border seen edge-on)" if also else ""))
         if not layer.markers:
             out.append("  no model markers on this frame")
         for pair in layer.pairs:
@@ -273,7 +277,8 @@ def preview_image(view: FrameView, *, size: int = 13) -> np.ndarray:
         prefix = f"{layer.name} " if layer.name else ""
         for selector, marker in layer.markers:
             draw_polyline(image, marker_points(marker), MODEL_MARKER_COLOUR, width=1.5, closed=marker.closed)
-            labels.append(Label(prefix + selector, _anchors(marker_points(marker)), MODEL_MARKER_COLOUR))
+            also = "".join(f" = {alias}" for alias, m in layer.aliases if m is marker)
+            labels.append(Label(prefix + selector + also, _anchors(marker_points(marker)), MODEL_MARKER_COLOUR))
         for pair in layer.pairs:
             if pair.marker is None:
                 continue

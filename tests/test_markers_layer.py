@@ -15,7 +15,7 @@ from pxr import Sdf, Usd, UsdGeom
 from celtex.graph.errors import BadInput
 from celtex.nodes.curves import Chain, MarkerCurve
 from celtex.nodes.markers_layer import (
-    MARKERS_ROOT, define_pair, define_stroke, model_selectors, new_trace_layer, read_chain_layer, read_chains,
+    MARKERS_ROOT, border_aliases, define_pair, define_stroke, model_selectors, new_trace_layer, read_chain_layer, read_chains,
     read_curve_points, read_marker_layer, read_markers, read_pairs, read_strokes, read_traces,
     read_unsnapped_segments, select_model_marker, set_stroke_points, write_chain_layer, write_chains,
     write_marker_layer, write_markers, write_trace,
@@ -505,3 +505,23 @@ def test_a_silhouette_lying_on_a_border_answers_to_the_border_s_name_too():
     short = _line("silhouette", 6, 1, st=(0.3, 0.0))                  # under 8 px on it: no stretch to pair
     with pytest.raises(BadInput, match="no model marker 'border:v0'"):
         select_model_marker([short], "border:v0", 1)
+
+
+def test_border_aliases_are_the_border_names_that_resolve_to_silhouettes():
+    """What ``celtex markers list`` shows beside an edge-on silhouette: each alias resolves to
+    that silhouette, and no other border name on the frame does."""
+    edge_on = _line("silhouette", 40, 1, st=(0.3, 0.02))
+    corner = MarkerCurve(label="silhouette", closed=False,                 # on u0 for 30 px, then on v1 for 20 px
+                         xy=np.array([[0.0, 5], [30, 5], [30.001, 5], [30, 25]]), st=np.array([[0.0, .4], [0.0, .9],
+                                                                                            [.5, 1.0], [.9, 1.0]]),
+                         P=np.zeros((4, 3)), texture_id=1)
+    markers = [_line("silhouette", 90, 0), edge_on, corner, _line("border:v0", 20, 3, st=(0.5, 0.0))]
+    aliases = border_aliases(markers)
+    assert [(s, next(k for k, m in enumerate(markers) if m is marker)) for s, marker in aliases] == [
+        ("border:u0:0", 2), ("border:v0:1", 1), ("border:v1:0", 2)]
+    for selector, marker in aliases:
+        assert select_model_marker(markers, selector, 1) is marker
+    for selector in ("border:u1:0", "border:v0:2", "border:u0:1", "border:v1:1"):
+        with pytest.raises(BadInput):
+            select_model_marker(markers, selector, 1)
+    assert border_aliases(markers, periodic=(True, True)) == []  # both axes wrap: no borders at all

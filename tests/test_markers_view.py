@@ -153,3 +153,24 @@ def test_the_contact_row_is_drawn_where_the_warp_cannot_run_and_says_why(no_pair
     ball_pixels = (np.abs(warped - 0.8).max(axis=2) > 0.05).sum()
     print("textured pixels in the warped panel", ball_pixels)
     assert ball_pixels > 3000  # the textured ball, about pi 42^2 = 5500 px (measured 5600)
+
+
+def test_list_shows_the_border_name_an_edge_on_silhouette_answers_to():
+    """A border seen edge-on is a silhouette that pairs also find by the border's name: the
+    list says so on the silhouette's row, with the name a pair would use."""
+    from celtex.nodes.curves import MarkerCurve
+    from celtex.nodes.markers_layer import border_aliases, model_selectors
+    from celtex.nodes.markers_view import FrameView, LayerView, list_text
+
+    def line(y, st, length):
+        return MarkerCurve(label="silhouette", closed=False, xy=np.stack([np.linspace(0, length, 4), np.full(4, y)], 1),
+                           st=np.tile(st, (4, 1)), P=np.zeros((4, 3)), texture_id=1)
+
+    markers = [line(10, (0.5, 0.5), 60), line(20, (0.3, 0.01), 40)]  # the second lies on v = 0 all along
+    layer = LayerView("/Graph/Warp", "", "/Markers/Pairs", "/Graph/Ghostbust", model_selectors(markers),
+                      border_aliases(markers))
+    view = FrameView(Path("shot.usda"), 1, (64, 64), None, {}, None, {}, {}, {}, [layer])
+    rows = {m.group(1): line for line in list_text(view).splitlines() if (m := ROW.match(line + "\n"))}
+    assert set(rows) == {"silhouette:0", "silhouette:1"}, list_text(view)
+    assert "also" not in rows["silhouette:0"]
+    assert rows["silhouette:1"].endswith("also border:v0:0 (a border seen edge-on)"), rows["silhouette:1"]
