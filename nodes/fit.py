@@ -39,8 +39,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.linalg import solveh_banded
+from scipy.sparse.linalg import splu
 from scipy.ndimage import gaussian_filter1d, uniform_filter1d
 from scipy.spatial import cKDTree
 
@@ -164,32 +168,71 @@ def _initial_parameters(pts: np.ndarray, closed: bool) -> np.ndarray:
         return bspline.chord_length_parameters(pts, closed=closed)
 
 
-def _second_differences(n_ctrl: int, closed: bool) -> np.ndarray:
-    """The second-difference operator (dense): (K, K) cyclic when closed, (K - 2, K) open."""
-    eye = np.eye(n_ctrl)
+@lru_cache(maxsize=64)
+def _roughness(n_ctrl: int, closed: bool) -> sp.csr_array:
+    """D2^T D2 for the second-difference operator D2 of :func:`_second_differences` (sparse,
+    five bands; kept for the counts the search tries again)."""
+    d2 = _second_differences(n_ctrl, closed)
+    return sp.csr_array(d2.T @ d2)
+
+
+def _second_differences(n_ctrl: int, closed: bool) -> sp.csr_array:
+    """The second-difference operator (sparse): (K, K) cyclic when closed, (K - 2, K) open."""
+    eye = sp.identity(n_ctrl, format="csr")
     if closed:
-        return np.roll(eye, 1, axis=1) - 2 * eye + np.roll(eye, -1, axis=1)
-    return eye[2:] - 2 * eye[1:-1] + eye[:-2]
+        index = np.arange(n_ctrl)
+        forward = sp.csr_array((np.ones(n_ctrl), (index, (index + 1) % n_ctrl)), shape=(n_ctrl, n_ctrl))
+        return sp.csr_array(forward - 2 * eye + forward.T)
+    return sp.csr_array(eye[2:] - 2 * eye[1:-1] + eye[:-2])
+
+
+#: The normal matrix's half bandwidth: a cubic B-spline's design rows have four neighbouring
+#: non-zeros (B^T B reaches three off the diagonal), D2^T D2 reaches two.
+_BANDS = bspline.DEGREE
+#: Up to this many control points the normal equations are solved dense: there a dense LU
+#: (0.3-0.5 ms for 5 to 65 control points) costs less than sparse bookkeeping (0.7 ms at
+#: 65); at 150 to 700 the band and sparse solves take 0.9-2.2 ms where dense LU took 1.5 to
+#: 190 ms (measured on this machine, two curves' columns, four points per control point).
+_DENSE_UP_TO = 100
 
 
 def _solve(design, targets: np.ndarray, fixed: dict[int, np.ndarray], closed: bool) -> np.ndarray:
     """Control values (K, D) minimising |B c - targets|^2 + small * |D2 c|^2, with ``fixed`` rows held.
 
-    The normal matrix is K x K with K at most a few hundred (the count search's range): it
-    is formed from the sparse design matrix once and solved dense (LU), which costs
-    less than the bookkeeping of a sparse solve at every count the search tries.
+    The normal matrix is K x K and banded (:data:`_BANDS` either side), but for a closed
+    curve's wrap-round corners. Up to :data:`_DENSE_UP_TO` control points it is solved
+    dense (LU); above, where the free control points are one run of an open curve, as the
+    symmetric positive definite band it is (Cholesky, O(K)), else (a closed curve) by
+    sparse LU, whose fill-in the corners keep to a few columns.
     """
     n_rows, n_ctrl = design.shape
-    d2 = _second_differences(n_ctrl, closed)
-    gram = (design.T @ design).toarray() + _REGULARIZATION * max(n_rows / n_ctrl, 1.0) * (d2.T @ d2)
+    gram = design.T @ design + _REGULARIZATION * max(n_rows / n_ctrl, 1.0) * _roughness(n_ctrl, closed)
+    dense = n_ctrl <= _DENSE_UP_TO
+    gram = gram.toarray() if dense else sp.csc_array(gram)
     rhs = np.asarray(design.T @ targets)
     ctrl = np.zeros((n_ctrl, targets.shape[1]))
     free = np.ones(n_ctrl, dtype=bool)
     for index, value in fixed.items():
         ctrl[index] = value
         free[index] = False
-    rhs_free = rhs[free] - gram[np.ix_(free, ~free)] @ ctrl[~free]
-    ctrl[free] = np.linalg.solve(gram[np.ix_(free, free)], rhs_free)
+    run = np.flatnonzero(free)
+    if len(run) < n_ctrl:
+        rhs = rhs - gram[:, ~free] @ ctrl[~free]
+    rhs = rhs[run]
+    if dense:
+        ctrl[run] = np.linalg.solve(gram[np.ix_(run, run)], rhs)
+        return ctrl
+    normal = gram[run][:, run]
+    if not closed and run[-1] - run[0] == len(run) - 1:
+        upper = np.zeros((_BANDS + 1, len(run)))
+        for k in range(_BANDS + 1):
+            upper[_BANDS - k, k:] = normal.diagonal(k)
+        try:
+            ctrl[run] = solveh_banded(upper, rhs)
+            return ctrl
+        except np.linalg.LinAlgError:  # not positive definite after all: LU says what it can
+            pass
+    ctrl[run] = splu(normal).solve(rhs)
     return ctrl
 
 
