@@ -156,3 +156,20 @@ def test_a_constant_companion_moves_nowhere_and_costs_no_control_points():
     for constant in ([0.5, 0.25], [1.0, 2.0, 3.0], [0.0, 0.0]):
         fit = fit_points(pts, companions=[np.tile(constant, (len(pts), 1))])
         assert fit.ctrl.shape == alone.ctrl.shape and fit.companion_errors[0] < 1e-6, (constant, fit.companion_errors)
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_many_control_points_are_solved_as_a_band_to_what_the_dense_solve_gives(closed, monkeypatch):
+    """Above ``_DENSE_UP_TO`` control points the normal equations are solved as a band
+    (open) or by sparse LU (closed): the control points are those of the dense LU solve, on
+    exact samples of a circle with 240 (closed) or 160 (open) control points."""
+    from celtex.nodes import fit as fit_module
+
+    points = _circle(np.linspace(0.0, 2 * np.pi, 1200, endpoint=False) if closed else np.linspace(0.0, np.pi, 800))
+    count = 240 if closed else 160
+    assert count > fit_module._DENSE_UP_TO
+    banded = fit_fixed(points, count, closed=closed)
+    monkeypatch.setattr(fit_module, "_DENSE_UP_TO", 10**6)
+    dense = fit_fixed(points, count, closed=closed)
+    np.testing.assert_allclose(banded.ctrl, dense.ctrl, atol=1e-9)  # measured 5.8e-13 and 5.3e-13 px apart
+    assert banded.max_error < (5e-4 if not closed else 1e-7)  # measured 3.0e-4 px (open, near the ends), 3.3e-8 (closed)
