@@ -14,6 +14,15 @@ kinds that do not match is an invalid shot, found when it is loaded. Two outputs
 file format are not interchangeable (a silhouette's pixel chains are no warped mesh, though
 both are USD layers), so the kind, not the format, decides.
 
+An input may be read at another frame than the one the node runs at: ``frame_offset=-1``
+takes the upstream output of the frame before, ``+1`` the frame after (motion vectors read the
+warped model of both neighbours). Where that frame lies outside the shot's frame range the
+input is empty (``ctx.inputs[name] == []``: absent, never clamped to the nearest frame, so a
+node can tell the shot's first frame from a still one). The key holds the neighbour's upstream
+key, and the node's ``prim`` parameters are hashed at each frame its inputs are read at, so a
+node may read its prims (the camera) at those frames too; the engine plans, and any executor
+computes, the neighbour frame's upstream even where only frame N was asked for.
+
 A node type runs per frame, unless it is declared ``per_shot``: then it runs once per shot,
 after its per-frame inputs, over every frame whose inputs are in the cache (the contact
 sheet; later anything that needs the sequence). Its inputs come from per-frame nodes, one
@@ -103,10 +112,15 @@ class Input:
     #: the node still runs when this wire's upstream fails: the input is then empty and
     #: ``ctx.failures[name]`` says why (the contact row of a frame whose warp failed)
     fallible: bool = False
+    #: read at frame N + frame_offset (-1 the frame before, +1 the frame after); empty where
+    #: that frame is outside the shot's range
+    frame_offset: int = 0
 
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
             raise ValueError(f"input name {self.name!r} is not an identifier")
+        if not isinstance(self.frame_offset, int) or isinstance(self.frame_offset, bool):
+            raise ValueError(f"input {self.name!r}: frame_offset must be an int, got {self.frame_offset!r}")
         kinds = (self.kinds,) if isinstance(self.kinds, WireKind) else tuple(self.kinds)
         if not kinds or not all(isinstance(k, WireKind) for k in kinds):
             raise ValueError(f"input {self.name!r}: kinds must be one WireKind or a tuple of them, got {self.kinds!r}")
@@ -118,6 +132,11 @@ class Input:
     @property
     def kinds_text(self) -> str:
         return " or ".join(str(k) for k in self.kinds)
+
+    @property
+    def frame_text(self) -> str:
+        """``"read at frame N-1"`` (``N+1``...) for an input read at another frame, else ``""``."""
+        return f"read at frame N{self.frame_offset:+d}" if self.frame_offset else ""
 
 
 @dataclass(frozen=True)
@@ -162,7 +181,8 @@ class ComputeContext(Protocol):
     frame: float | None              # None for a per-shot node
     frames: list[int]                # [frame]; a per-shot node's: the frames its inputs hold
     params: dict[str, Any]           # resolved at the frame; assets as absolute Paths
-    inputs: dict[str, list[Path]]    # upstream files per wire, in connection order (per-shot: one a frame)
+    inputs: dict[str, list[Path]]    # upstream files per wire, in connection order (per-shot: one a frame;
+                                     # frame_offset: the neighbour's, [] where it is outside the shot)
     resolution: tuple[int, int]      # the shot's (width, height)
     failures: dict[str, list[str]]   # fallible inputs whose upstream failed: the failure messages
 
@@ -237,6 +257,7 @@ class NodeType:
         if cls.per_shot:
             why = ("it cannot also be frame_varying" if cls.frame_varying else
                    "its inputs take one connection each" if any(i.multiple for i in cls.inputs) else
+                   "it runs at no frame: its inputs take no frame_offset" if any(i.frame_offset for i in cls.inputs) else
                    "its parameters hold for the shot: declare them animatable=False, and no prim"
                    if any(p.animatable or p.type == "prim" for p in cls.params) else "")
             if why:
@@ -254,7 +275,8 @@ def describe(t: type[NodeType]) -> str:
     if t.doc:
         out.append("    " + t.doc.strip().splitlines()[0])
     for i in t.inputs:
-        extra = (", optional" if i.optional else "") + (", several" if i.multiple else "")
+        extra = (", optional" if i.optional else "") + (", several" if i.multiple else "") + \
+            (f", {i.frame_text}" if i.frame_offset else "")
         out.append(f"  input  {i.name:<18} {i.kinds_text}{extra}: {i.doc}")
     for p in t.params:
         bits = [p.type, f"default {p.default!r}"]

@@ -2,7 +2,9 @@
 
 Planning walks the graph upstream-first for each frame and computes every node's key from
 its declaration (see keys.py); tasks with equal keys are one task, so a frame-invariant
-stage runs once per shot. Running a task finds its committed entry or computes it into
+stage runs once per shot. An input read at another frame (``Input.frame_offset``, motion
+vectors) makes the task depend on its upstream's task at that frame, planned with it, so
+every executor runs the neighbour's upstream first. Running a task finds its committed entry or computes it into
 temporary files and commits them. Everything an executor (in-process, process pool, Dask)
 needs is a picklable :class:`Task`; it returns an :class:`Outcome`, not arrays.
 
@@ -60,6 +62,8 @@ class Task:
 class Plan:
     tasks: dict[str, Task] = field(default_factory=dict)      # by key, upstream first
     keys: dict[int, dict[str, str]] = field(default_factory=dict)  # frame -> node -> key
+    #: frames not asked for whose tasks a frame asked for reads (Input.frame_offset): frame -> node -> key
+    read: dict[int, dict[str, str]] = field(default_factory=dict)
     shot_keys: dict[str, str] = field(default_factory=dict)   # per-shot node -> key
     failures: list[NodeFailure] = field(default_factory=list)  # frames that could not be planned
 
@@ -131,29 +135,60 @@ def upstream_of(shot: Shot, paths: list[str]) -> list[str]:
 
 def make_plan(shot: Shot, frames: list[int], cache: Cache, nodes: list[str] | None = None) -> Plan:
     """The per-frame tasks of ``frames`` for ``nodes`` (default: the per-frame nodes the
-    shot's outputs need), keyed and deduplicated."""
+    shot's outputs need), keyed and deduplicated, upstream first.
+
+    An input read at another frame (``Input.frame_offset``) takes its upstream's task at that
+    frame, planned here too where that frame was not asked for (``Plan.read``): a render of
+    frame N alone, a farm's ``celtex frame N``, computes the neighbours' upstream it needs. A
+    frame that cannot be planned (an external file missing, at that frame or at a frame it
+    reads) is left out of ``Plan.keys``, its failure listed once."""
     plan = Plan()
     if nodes is None:
         nodes = [p for p in needed_nodes(shot) if not shot.nodes[p].type.per_shot]
+    planned: dict[int, dict[str, str | None]] = {}  # frame -> node -> key (None: could not be planned)
+
+    def key_at(path: str, frame: int) -> str | None:
+        at = planned.setdefault(frame, {})
+        if path not in at:
+            at[path] = _plan_task(shot, path, frame, cache, plan, key_at)
+        return at[path]
+
     for frame in frames:
         keys: dict[str, str] = {}
         for path in nodes:
-            node = shot.nodes[path]
-            inputs = {name: [(shot.nodes[w.node].type.name, keys[w.node], w.output) for w in wires]
-                      for name, wires in node.wires.items()}
-            upstream = {name: [f"{k}:{o}" for _, k, o in wires] for name, wires in inputs.items()}
-            try:
-                ingredients, params = node_ingredients(shot, node, frame, upstream, cache.digests.digest)
-            except OSError as exc:
-                plan.failures.append(NodeFailure(path, node.type.name, frame, exc.strerror or str(exc), file=exc.filename))
+            if (key := key_at(path, frame)) is None:
                 break
-            key = hash_ingredients(ingredients)
             keys[path] = key
-            fallible = tuple(i.name for i in node.type.inputs if i.fallible)
-            plan.tasks.setdefault(key, Task(key, path, node.type.name, frame, ingredients, params, inputs, fallible=fallible))
         else:
             plan.keys[frame] = keys
+    plan.read = {f: {n: k for n, k in by_node.items() if k is not None}
+                 for f, by_node in sorted(planned.items()) if f not in plan.keys and f not in frames}
     return plan
+
+
+def _plan_task(shot: Shot, path: str, frame: int, cache: Cache, plan: Plan, key_at) -> str | None:
+    """Plan ``path`` at ``frame`` into ``plan`` (its upstream through ``key_at(node, frame)``);
+    its key, or None when it or its upstream cannot be planned (the failure is in ``plan``)."""
+    node = shot.nodes[path]
+    offsets = {i.name: i.frame_offset for i in node.type.inputs}
+    inputs: dict[str, list[tuple[str, str, str]]] = {}
+    for name, wires in node.wires.items():
+        read_at = shot.neighbour(frame, offsets[name]) if offsets[name] else frame
+        inputs[name] = []
+        for w in wires if read_at is not None else ():
+            if (upstream_key := key_at(w.node, read_at)) is None:
+                return None
+            inputs[name].append((shot.nodes[w.node].type.name, upstream_key, w.output))
+    upstream = {name: [f"{k}:{o}" for _, k, o in wires] for name, wires in inputs.items()}
+    try:
+        ingredients, params = node_ingredients(shot, node, frame, upstream, cache.digests.digest)
+    except OSError as exc:
+        plan.failures.append(NodeFailure(path, node.type.name, frame, exc.strerror or str(exc), file=exc.filename))
+        return None
+    key = hash_ingredients(ingredients)
+    fallible = tuple(i.name for i in node.type.inputs if i.fallible)
+    plan.tasks.setdefault(key, Task(key, path, node.type.name, frame, ingredients, params, inputs, fallible=fallible))
+    return key
 
 
 def make_shot_plan(shot: Shot, cache: Cache, known: dict[int, dict[str, str]]) -> Plan:

@@ -217,9 +217,12 @@ def _explained_before(plan: Plan, cache: Cache, explain) -> set[str]:
 
 def _explain(shot: Shot, plan: Plan, outcomes: dict[str, Outcome], found_before: set[str], history: History,
              explain) -> None:
-    """A line per node and frame (and per per-shot node): found, computed and why, or shared."""
-    rows = [(frame, node, key) for frame, keys in sorted(plan.keys.items()) for node, key in keys.items()]
-    for frame, node, key in rows + [(None, node, key) for node, key in plan.shot_keys.items()]:
+    """A line per node and frame (and per per-shot node): found, computed and why, or shared;
+    then the tasks of frames not asked for that a neighbouring frame reads (``Plan.read``)."""
+    rows = [(frame, node, key, "") for frame, keys in sorted(plan.keys.items()) for node, key in keys.items()]
+    rows += [(frame, node, key, " (read by a neighbouring frame)") for frame, keys in plan.read.items()
+             for node, key in keys.items()]
+    for frame, node, key, read in rows + [(None, node, key, "") for node, key in plan.shot_keys.items()]:
         task = plan.tasks[key]
         status = "found" if key in found_before else outcomes[key].status
         if status == "computed" and task.frame != frame:
@@ -229,4 +232,4 @@ def _explain(shot: Shot, plan: Plan, outcomes: dict[str, Outcome], found_before:
         else:
             why = ""
         when = "once/shot " if frame is None else f"frame {frame:>4}"
-        explain(f"{when}  {node:<32} {status}{': ' + why if why else ''}")
+        explain(f"{when}  {node:<32} {status}{read}{': ' + why if why else ''}")

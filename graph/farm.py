@@ -54,15 +54,22 @@ def make_units(plan: Plan, batch: int | None) -> list[Unit]:
     """Group the plan's tasks into units, upstream units first.
 
     Without ``batch`` every task is a unit. With it the frames are cut into consecutive
-    batches of ``batch`` frames; a task whose key only frames of one batch need joins that
-    batch's unit, and a task several batches share gets a unit of its own. A shared task's
-    upstream tasks are needed by all its frames, so they are shared too: batch units depend on
-    shared units and never on each other, and the unit graph has no cycle.
+    batches of ``batch`` frames; a task that only frames of one batch need (their own tasks
+    and everything upstream of them, a neighbour frame's read through ``Input.frame_offset``
+    included) joins that batch's unit, and a task several batches share gets a unit of its
+    own. A shared task's upstream tasks are needed by all its frames, so they are shared too:
+    batch units depend on shared units and never on each other, and the unit graph has no
+    cycle (the warp of a batch's last frame, which the next batch's motion vectors read, is
+    shared).
     """
     frames_of: dict[str, set[int]] = defaultdict(set)
     for frame, keys in plan.keys.items():
-        for key in keys.values():
-            frames_of[key].add(frame)
+        stack = list(keys.values())
+        while stack:
+            key = stack.pop()
+            if frame not in frames_of[key]:
+                frames_of[key].add(frame)
+                stack += plan.tasks[key].deps
     frames = sorted(plan.keys)
     size = batch or 1
     batch_of = {f: i // size for i, f in enumerate(frames)}

@@ -29,7 +29,7 @@ class History:
         return json.loads(row[0]) if row else None
 
     def record(self, shot: str, plan) -> None:
-        keys = [*((frame, keys) for frame, keys in plan.keys.items()), (SHOT, plan.shot_keys)]
+        keys = [*plan.keys.items(), *plan.read.items(), (SHOT, plan.shot_keys)]
         rows = [(shot, node, frame, key, json.dumps(plan.tasks[key].ingredients, sort_keys=True))
                 for frame, by_node in keys for node, key in by_node.items()]
         try:

@@ -6,7 +6,9 @@ that frame, the keys of its upstream outputs, the content digests of the externa
 reads, the USD prims it reads (their paths, and their attribute values at the frame: a
 node may write the path, as the warp's over does), and the identity of what it declares it
 reads from outside the shot (``environment``: the OCIO config, for the nodes that convert
-colour). Not its own name or prim path, so
+colour). A node with inputs read at other frames (``Input.frame_offset``: motion vectors)
+holds its upstream keys at those frames, and its prims' digests at each of them too (None
+where the frame is outside the shot), since it may read its camera there. Not its own name or prim path, so
 identical nodes share an entry, and not the frame, unless the type is frame-varying: a node
 whose inputs do not vary in time has one key for the shot. A per-shot node's key is over the
 frames it takes and their upstream keys, its parameters resolved once for the shot.
@@ -71,11 +73,13 @@ def node_ingredients(shot, node, frame: float | None, upstream: dict[str, list[s
     """(ingredients that are hashed, the resolved parameters that compute will see).
 
     ``upstream`` maps each input to its ``"<key>:<output>"`` strings, in connection order
-    (for a per-shot node, ``frame`` None, ``"<frame>:<key>:<output>"`` over its ``frames``);
+    (for a per-shot node, ``frame`` None, ``"<frame>:<key>:<output>"`` over its ``frames``;
+    for an input read at another frame, the keys at that frame, none outside the shot);
     ``digest_file(path) -> sha256`` digests external files (memoized by the cache).
     """
     params: dict[str, Any] = {}
     hashed: dict[str, Any] = {}
+    offsets = sorted({i.frame_offset for i in node.type.inputs if i.frame_offset}) if frame is not None else []
     for p in node.type.params:
         value = shot.param_value(node, p, frame)
         params[p.name] = value
@@ -84,6 +88,9 @@ def node_ingredients(shot, node, frame: float | None, upstream: dict[str, list[s
         elif p.type == "prim":
             prim = shot.stage.GetPrimAtPath(value) if value else None
             hashed[p.name] = {"prim": prim_digest(prim, frame), "path": value} if prim else None
+            if prim and offsets:  # read at the neighbour frames too (declare.Input.frame_offset)
+                hashed[p.name]["at"] = {f"{o:+d}": None if (at := shot.neighbour(frame, o)) is None else prim_digest(prim, at)
+                                        for o in offsets}
         else:
             hashed[p.name] = value
     ingredients = {"type": node.type.name, "version": node.type.version, "format": FORMAT, "params": hashed,

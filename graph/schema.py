@@ -85,7 +85,8 @@ def _property_lines(t: type[NodeType]) -> list[str]:
     lines = [f'uniform token node:type = "{t.name}" (\n        doc = "The registered node type."\n    )',
              f'uniform int node:typeVersion = {t.version} (\n        doc = "The node type version the shot was written for."\n    )']
     for i in t.inputs:
-        lines.append(f"token inputs:{i.name} (\n        doc = {json.dumps(f'Wire ({i.kinds_text}). {i.doc}')}\n    )")
+        read = f" Read at frame N{i.frame_offset:+d}: empty outside the shot." if i.frame_offset else ""
+        lines.append(f"token inputs:{i.name} (\n        doc = {json.dumps(f'Wire ({i.kinds_text}). {i.doc}{read}')}\n    )")
     for p in t.params:
         doc = json.dumps(_doc_of(p))
         if p.type == "prim":
@@ -191,7 +192,8 @@ def interface_markdown(t: type[NodeType]) -> str:
     if t.inputs:
         out += ["| input | takes (wire kind and format) | connections | meaning |", "|---|---|---|---|"]
         out += [f"| `inputs:{i.name}` | {' or '.join(f'{k.name} ({k.format})' for k in i.kinds)} | {'several, in order' if i.multiple else 'one'}"
-                f"{', optional' if i.optional else ''} | {_cell(i.doc)} |" for i in t.inputs]
+                f"{', optional' if i.optional else ''}{', ' + i.frame_text if i.frame_offset else ''} | {_cell(i.doc)} |"
+                for i in t.inputs]
         out.append("")
     if t.params:
         out += ["| parameter | type | default | range or choices | animatable | meaning |", "|---|---|---|---|---|---|"]

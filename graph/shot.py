@@ -79,6 +79,11 @@ class Shot:
     upgrades: list = field(default_factory=list)  # UpgradeNote per node upgraded in memory
     _masked: dict = field(default_factory=dict, repr=False, compare=False)  # prims -> masked stage
 
+    def neighbour(self, frame: int, offset: int) -> int | None:
+        """Frame ``frame + offset`` (an input's ``frame_offset``), or None outside the shot's range."""
+        at = int(frame) + offset
+        return at if self.frames and self.frames[0] <= at <= self.frames[-1] else None
+
     # -- parameters at a frame -------------------------------------------------------------
 
     def param_value(self, node: Node, param: Param, frame: float | None) -> Any:
@@ -298,10 +303,36 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
                             "its output is one file")
             continue
         outputs.append(ShotOutput(child.GetName(), node_path, output, out_path, where))
+    problems += _unreadable_frames(resolved, outputs, frames)
     if problems:
         raise ShotError("invalid shot " + str(path) + ":\n  " + "\n  ".join(problems))
     order = _topological_order(resolved)
     return Shot(path, stage, frames, resolution, Path(cache_dir), {p: resolved[p] for p in order}, outputs, upgrades)
+
+
+def _unreadable_frames(nodes: dict[str, Node], outputs: list[ShotOutput], frames: list[int]) -> list[str]:
+    """The wired inputs read at another frame (``Input.frame_offset``) that no frame of the shot
+    can read, the shot being too short, of the nodes its outputs need (every node when it names
+    none): a shot that asks for motion vectors of a single frame cannot be made."""
+    if not frames:  # no frame range: reported already
+        return []
+    needed, stack = set(), [o.node for o in outputs] if outputs else list(nodes)
+    while stack:
+        if (path := stack.pop()) not in needed and path in nodes:
+            needed.add(path)
+            stack += nodes[path].upstream()
+    problems = []
+    for path in sorted(needed):
+        node = nodes[path]
+        for inp in node.type.inputs:
+            if inp.frame_offset and node.wires.get(inp.name) and abs(inp.frame_offset) >= len(frames):
+                asked = [o.prim for o in outputs if o.node == path] or [f"the outputs downstream of {path}"]
+                span = f"frame {frames[0]}" if len(frames) == 1 else f"frames {frames[0]}-{frames[-1]}"
+                problems.append(
+                    f"{path}.inputs:{inp.name} ({node.type.name}) is read at frame N{inp.frame_offset:+d}, which no frame "
+                    f"of the shot has (it has {span} only): {node.type.name} needs a shot of {abs(inp.frame_offset) + 1} "
+                    f"frames or more; lengthen the frame range or remove {', '.join(asked)}")
+    return problems
 
 
 def _typed_nodes(stage, reg) -> tuple[dict, dict[str, type[NodeType]], list[str]]:

@@ -17,6 +17,7 @@ def register(registry) -> None:
     from celtex.nodes.contact_sheet import ContactRowNode, ContactSheetNode
     from celtex.nodes.fit import FitNode
     from celtex.nodes.ghostbust import GhostbustNode
+    from celtex.nodes.motion import MotionVectorsNode
     from celtex.nodes.render import RenderNode
     from celtex.nodes.scan import ScanNode
     from celtex.nodes.shade import ShadeNode
@@ -27,7 +28,7 @@ def register(registry) -> None:
     from celtex.nodes.warp import WarpNode
 
     for node_type in (ScanNode, UvRenderNode, SilhouetteNode, FitNode, GhostbustNode, TraceNode,
-                      WarpNode, RenderNode, StMapNode, AovsNode, ShadeNode, AcquireNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
+                      WarpNode, RenderNode, StMapNode, AovsNode, MotionVectorsNode, ShadeNode, AcquireNode, CompositeNode, PreviewNode, ContactRowNode, ContactSheetNode):
         registry.register(node_type)
     register_upgrades(registry)  # shots written for older versions of these types
     # layers/ is a USD search path: shots sublayer @celtex/standard_graph.usda@, found

@@ -56,22 +56,33 @@ AOV_CHANNELS = ("A", "Z", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z", "st.s", "st.
 STMAP_CHANNELS = ("R", "G", "B", "A")
 
 
+def extend_to_coverage(values: np.ndarray, seen: np.ndarray, coverage: np.ndarray) -> np.ndarray:
+    """``values`` (H, W, C) of the pixels whose centre sees the surface (``seen``, (H, W)),
+    given to every pixel the render covers partly but whose centre misses it (``coverage`` > 0):
+    the value of the nearest seen centre, so a pass multiplied or looked up at the antialiased
+    edge takes the surface's value there, not the background's. 0 where neither."""
+    out = np.where(seen[..., None], values, 0).astype(np.float32)
+    if not seen.any():
+        return out
+    _, (rows, cols) = distance_transform_edt(~seen, return_indices=True)
+    edge = ~seen & (coverage > 0)
+    out[edge] = values[rows[edge], cols[edge]]
+    return out
+
+
 def st_map(uv: dict[str, np.ndarray], coverage: np.ndarray) -> np.ndarray:
     """The ST-map (H, W, 4) float32 of a uv-image's ``u``, ``v``, ``id`` passes and a coverage (H, W).
 
     R, G = (s, t) at each covered pixel centre, extended to the nearest covered centre where
-    the centre is not covered; B = 0; A = ``coverage``. All zero where nothing is covered.
+    the centre is not covered (:func:`extend_to_coverage`); B = 0; A = ``coverage``. All zero
+    where nothing is covered.
     """
     covered = uv["id"] > 0
     if coverage.shape != covered.shape:
         raise ValueError(f"coverage is {coverage.shape}, the uv-image {covered.shape}")
     out = np.zeros(covered.shape + (4,), np.float32)
+    out[..., :2] = extend_to_coverage(np.stack([uv["u"], uv["v"]], axis=-1), covered, coverage)
     out[..., 3] = coverage
-    if not covered.any():
-        return out
-    _, (rows, cols) = distance_transform_edt(~covered, return_indices=True)
-    out[..., 0], out[..., 1] = uv["u"][rows, cols], uv["v"][rows, cols]
-    out[~covered & (coverage <= 0), :3] = 0.0
     return out
 
 
@@ -89,7 +100,7 @@ def vertex_normals(mesh: TriMesh) -> np.ndarray:
     return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
 
 
-def _barycentric(P: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+def barycentric(P: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Barycentric weights (n, 3) of points P (n, 3) on triangles (a, b, c), each (n, 3)."""
     v0, v1, v2 = b - a, c - a, P - a
     d00, d01, d11 = (np.einsum("ij,ij->i", x, y) for x, y in ((v0, v0), (v0, v1), (v1, v1)))
@@ -115,7 +126,7 @@ def data_passes(mesh: TriMesh, camera: Camera, coverage: np.ndarray, *, layer_id
     if covered.any():
         hit = mesh.triangles[triangle[covered] - 1]
         P = world[covered][:, :3].astype(np.float64)
-        weights = _barycentric(P, *(mesh.points[hit[:, k]] for k in range(3)))
+        weights = barycentric(P, *(mesh.points[hit[:, k]] for k in range(3)))
         normal = np.einsum("nk,nkd->nd", weights, vertex_normals(mesh)[hit])
         normal = normal @ camera.world_to_camera[:3, :3].T
         normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
@@ -127,11 +138,12 @@ def data_passes(mesh: TriMesh, camera: Camera, coverage: np.ndarray, *, layer_id
     return out
 
 
-_WARPED_MODEL_INPUTS = (Input("mesh", MESH_OVER, "the warped mesh layer from warp (an over of the model's points)"),
-                        Input("beauty", BEAUTY, "the render of that mesh, whose A is the passes' coverage"))
+#: The inputs of a node that reads the warped model and its render's coverage (stmap, aovs, motion_vectors).
+WARPED_MODEL_INPUTS = (Input("mesh", MESH_OVER, "the warped mesh layer from warp (an over of the model's points)"),
+                       Input("beauty", BEAUTY, "the render of that mesh, whose A is the passes' coverage"))
 
 
-def _warped_model(ctx) -> tuple[TriMesh, Camera, np.ndarray]:
+def read_warped_model(ctx) -> tuple[TriMesh, Camera, np.ndarray]:
     """The warped mesh, the camera and the render's coverage of a node with the inputs above."""
     p = ctx.params
     (warp_layer,), (beauty_path,) = ctx.inputs["mesh"], ctx.inputs["beauty"]
@@ -153,12 +165,12 @@ class StMapNode(NodeType):
     name = "stmap"
     version = 1
     doc = "The warped model's texture coordinates per pixel (R = s, G = t, A = coverage) for a compositor's STMap."
-    inputs = _WARPED_MODEL_INPUTS
+    inputs = WARPED_MODEL_INPUTS
     params = WARPED_MODEL_PARAMS
     outputs = (Output("stmap", STMAP, "R = s, G = t, B = 0, A = coverage, float, data (schemas/files/stmap.md)"),)
 
     def compute(self, ctx) -> None:
-        mesh, camera, coverage = _warped_model(ctx)
+        mesh, camera, coverage = read_warped_model(ctx)
         st_depth, _, triangle = rasterize([mesh], camera)
         uv = {"u": st_depth[..., 0], "v": st_depth[..., 1], "id": (triangle > 0).astype(np.float32)}
         write_exr(ctx.output("stmap"), st_map(uv, coverage), STMAP_CHANNELS, attributes={"oiio:ColorSpace": "data"})
@@ -170,13 +182,13 @@ class AovsNode(NodeType):
     name = "aovs"
     version = 1
     doc = "The warped model's data passes (N, P in camera space, st, Z, id, A) as named EXR layers (§9.1)."
-    inputs = _WARPED_MODEL_INPUTS
+    inputs = WARPED_MODEL_INPUTS
     params = (*WARPED_MODEL_PARAMS,
               Param("layer_id", "int", 1, "the id written where this layer is seen (0 is the background)",
                     range=(1, (1 << 24) - 1), animatable=False))
     outputs = (Output("aovs", AOVS, "A, Z, N.*, P.* (camera space), st.s, st.t, id, float (schemas/files/aovs.md)"),)
 
     def compute(self, ctx) -> None:
-        mesh, camera, coverage = _warped_model(ctx)
+        mesh, camera, coverage = read_warped_model(ctx)
         passes = data_passes(mesh, camera, coverage, layer_id=ctx.params["layer_id"])
         write_exr(ctx.output("aovs"), passes, AOV_CHANNELS, attributes={"oiio:ColorSpace": "data"})

@@ -21,6 +21,8 @@ MESH_OVER = WireKind("mesh_over", "usd", "an over of the model mesh's points: th
 BEAUTY = WireKind("beauty", "exr", "a rendered layer: premultiplied ACEScg RGBA and Z depth (§3e, render.md)")
 STMAP = WireKind("stmap", "exr", "texture coordinates per pixel for a compositor's STMap: R = s, G = t, A = coverage (stmap.md)")
 AOVS = WireKind("aovs", "exr", "the warped model's data passes: A, Z, N, P in camera space, st, id (aovs.md)")
+MOTION_VECTORS = WireKind("motion_vectors", "exr", "the warped model's motion to the frames before and after, in pixels: "
+                          "forward.u/v, backward.u/v, A = coverage (motion_vectors.md)")
 SHADING = WireKind("shading", "exr", "diffuse, highlight and shadow passes of the warped model under a light (§9.1, shade.md)")
 TEXTURE = WireKind("texture", "exr", "a texture map acquired from a photograph: straight ACEScg RGB, A = seen (§9.3, acquire.md)")
 FRAME = WireKind("frame", "exr", "the finished frame: premultiplied ACEScg RGBA (§3f, composite.md)")

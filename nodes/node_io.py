@@ -76,23 +76,25 @@ def open_layer_stage(path: Path):
         raise BadInput(f"cannot open USD layer: {exc}", file=str(path)) from None
 
 
-def shot_camera(ctx, prim_path: str) -> Camera:
-    """The shot camera at the frame, fitted to the shot's resolution."""
+def shot_camera(ctx, prim_path: str, *, frame: float | None = None) -> Camera:
+    """The shot camera at the frame (or at ``frame``, one a ``frame_offset`` input is read at),
+    fitted to the shot's resolution."""
     prim = ctx.stage().GetPrimAtPath(prim_path)
     if not prim or prim.GetTypeName() != "Camera":
         raise BadInput(f"{prim_path} is not a UsdGeom.Camera")
     width, height = ctx.resolution
-    return camera_from_usd(prim, ctx.frame, width, height)
+    return camera_from_usd(prim, ctx.frame if frame is None else frame, width, height)
 
 
-def shot_mesh(ctx, prim_path: str, *, stage=None, st_primvar: str = "st") -> TriMesh:
-    """The model mesh at the frame, from the shot stage (or ``stage``, e.g. with a warp over)."""
+def shot_mesh(ctx, prim_path: str, *, stage=None, st_primvar: str = "st", frame: float | None = None) -> TriMesh:
+    """The model mesh at the frame (or at ``frame``), from the shot stage (or ``stage``, e.g.
+    with a warp over)."""
     stage = stage or ctx.stage()
     prim = stage.GetPrimAtPath(prim_path)
     if not prim:
         raise BadInput(f"model prim {prim_path} does not exist")
     try:
-        return mesh_from_usd(prim, ctx.frame, st_primvar=st_primvar)
+        return mesh_from_usd(prim, ctx.frame if frame is None else frame, st_primvar=st_primvar)
     except MeshError as exc:
         raise BadInput(str(exc), file=prim.GetPrimStack()[0].layer.realPath if prim.GetPrimStack() else None) from None
 

@@ -153,6 +153,23 @@ class ToyReport(NodeType):
     def compute(self, ctx):
         values = [item["value"] for item in _read(ctx.inputs["src"])]
         ctx.output("data").write_text(json.dumps({"values": values, "failures": ctx.failures.get("src", [])}))
+class ToyChange(NodeType):
+    name = "toy_change"
+    version = 1
+    doc = "Its input at the frame before and after (an input read at another frame, as motion vectors do)."
+    inputs = (Input("src", NUMBER, "the number at this frame"),
+              Input("previous", NUMBER, "the same wire at the frame before", frame_offset=-1),
+              Input("next", NUMBER, "the same wire at the frame after", frame_offset=1))
+    outputs = (Output("data", NUMBER, "the three numbers (None outside the shot) and the change across them"),)
+
+    def compute(self, ctx):
+        values = {name: (_read(ctx.inputs[name])[0]["value"] if ctx.inputs[name] else None)
+                  for name in ("previous", "src", "next")}
+        ends = [values["previous"] if values["previous"] is not None else values["src"],
+                values["next"] if values["next"] is not None else values["src"]]
+        ctx.output("data").write_text(json.dumps({**values, "value": ends[1] - ends[0]}))
+
+
 def _hold(gate: Path, timeout: float = 120.0) -> None:
     """Say which process is here, then wait for the gate to open (a file to appear)."""
     gate.with_name(f"{gate.name}.{os.getpid()}.waiting").touch()
@@ -164,5 +181,5 @@ def _hold(gate: Path, timeout: float = 120.0) -> None:
 
 
 def register(registry):
-    for t in (ToySource, ToyScale, ToySum, ToyTotal, ToyWarn, ToyReport):
+    for t in (ToySource, ToyScale, ToySum, ToyTotal, ToyWarn, ToyReport, ToyChange):
         registry.register(t)

@@ -5,7 +5,9 @@ shot.usda (CeltexShot, frame range, output) sublayers graph.usda, whose graph is
     Source --data--> Scale --data--> Sum --data--> output render/toy.####.json
     Source2 -------------------------^      `--data--> Total --> render/toy_total.json (per_shot=True)
 
-``Total`` runs once per shot, over the frames whose ``Sum`` is in the cache.
+``Total`` runs once per shot, over the frames whose ``Sum`` is in the cache. With
+``neighbours=True``, ``Change`` reads ``Source2`` at the frame, the frame before and the frame
+after (inputs read at another frame), delivered as render/toy_change.####.json.
 """
 
 from pathlib import Path
@@ -24,8 +26,26 @@ def CeltexShot "Shot"
     {{
         uniform string path = "render/toy.####.json"
         rel source = </Graph/Sum.outputs:data>
-    }}{total_output}
+    }}{total_output}{change_output}
 }}
+"""
+
+CHANGE_OUTPUT = """
+    def CeltexOutput "Change"
+    {
+        uniform string path = "render/toy_change.####.json"
+        rel source = </Graph/Change.outputs:data>
+    }"""
+
+CHANGE_NODE = """    def "Change"
+    {
+        uniform int node:typeVersion = 1
+        uniform token node:type = "toy_change"
+        token inputs:src.connect = </Graph/Source2.outputs:data>
+        token inputs:previous.connect = </Graph/Source2.outputs:data>
+        token inputs:next.connect = </Graph/Source2.outputs:data>
+        token outputs:data
+    }
 """
 
 TOTAL_OUTPUT = """
@@ -82,18 +102,20 @@ def Scope "Graph"
         token outputs:data
         token outputs:frame
     }}
-{total_node}}}
+{total_node}{change_node}}}
 """
 
 
 def write_toy_shot(folder: Path, *, frames: int = 4, fail_frame: int = -1, sleep: float = 0.0, hold: str = "",
-                   samples: dict[int, float] | None = None, per_shot: bool = False) -> Path:
+                   samples: dict[int, float] | None = None, per_shot: bool = False, neighbours: bool = False) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "data").mkdir(exist_ok=True)
     (folder / "data" / "in.txt").write_text("hello")
     samples = samples or {f: 10.0 * f for f in range(1, frames + 1)}
     text = ", ".join(f"{f}: {v}" for f, v in sorted(samples.items()))
     (folder / "graph.usda").write_text(GRAPH.format(samples=text, fail_frame=fail_frame, sleep=sleep, hold=hold,
-                                                    total_node=TOTAL_NODE if per_shot else ""))
-    (folder / "shot.usda").write_text(SHOT.format(end=frames, total_output=TOTAL_OUTPUT if per_shot else ""))
+                                                    total_node=TOTAL_NODE if per_shot else "",
+                                                    change_node=CHANGE_NODE if neighbours else ""))
+    (folder / "shot.usda").write_text(SHOT.format(end=frames, total_output=TOTAL_OUTPUT if per_shot else "",
+                                                  change_output=CHANGE_OUTPUT if neighbours else ""))
     return folder / "shot.usda"
