@@ -7,7 +7,11 @@ Cloud and ``openjd run`` read it) has two steps. ``SharedStages`` renders the fi
 the first batch of frames), which also computes, once, every stage that does not vary in time;
 ``Frames``, which depends on it, has one task per remaining frame (``celtex frame``) or per
 batch of ``batch`` frames (``celtex render --frames A-B`` in one process), so the farm's tasks
-find the shared entries in the cache instead of all computing them at once. The shot file, the
+find the shared entries in the cache instead of all computing them at once. A node that reads
+its neighbour frames (``Input.frame_offset``: motion vectors) needs frame N-1's and N+1's
+upstream too: each task computes what it reads that the cache lacks (``make_plan`` plans it
+with the frame), so no task waits on another; two tasks running at once may both compute a
+neighbour's warp, and the write-once cache keeps one. The shot file, the
 cache folder (both on storage every render node sees; a farm's path mapping rules apply to
 them; defaults relative to the template's folder) and the ``celtex`` command are job parameters.
 The OpenCue spec has the same two steps as two layers, the second depending on the first and

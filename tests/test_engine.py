@@ -81,6 +81,55 @@ def test_one_time_sample_recomputes_only_that_frame_downstream(shot, capsys):
     assert recomputed(explain(shot, capsys)) == {(3, "Source2"), (3, "Sum")}
 
 
+def _changes(shot: Path) -> list[tuple]:
+    """The toy Change node's (previous, src, next) on every frame delivered."""
+    out = [json.loads(p.read_text()) for p in sorted((shot.parent / "render").glob("toy_change.*.json"))]
+    return [(o["previous"], o["src"], o["next"]) for o in out]
+
+
+def test_an_input_read_at_another_frame_gets_the_neighbour_s_and_nothing_past_the_shot_s_ends(tmp_path, capsys):
+    shot = write_toy_shot(tmp_path / "shot", frames=4, neighbours=True)
+    assert main(["render", str(shot), "--quiet"]) == 0
+    assert _changes(shot) == [(None, 10, 20), (10, 20, 30), (20, 30, 40), (30, 40, None)]
+
+
+def test_a_time_sample_recomputes_the_neighbours_that_read_it_and_nothing_else(tmp_path, capsys):
+    shot = write_toy_shot(tmp_path / "shot", frames=4, neighbours=True)
+    explain(shot, capsys)
+    graph = shot.parent / "graph.usda"
+    graph.write_text(graph.read_text().replace("3: 30", "3: 31"))
+    statuses = explain(shot, capsys)
+    assert recomputed(statuses) == {(3, "Source2"), (3, "Sum"), (2, "Change"), (3, "Change"), (4, "Change")}
+    assert _changes(shot) == [(None, 10, 20), (10, 20, 31), (20, 31, 40), (31, 40, None)]
+
+
+def test_one_frame_computes_the_neighbour_frames_upstream_it_reads(tmp_path, capsys):
+    """``celtex frame`` (a farm's task) on an empty cache: frame 2's Change reads Source2 on
+    frames 1 and 3, which it computes, explains, and does not deliver."""
+    shot = write_toy_shot(tmp_path / "shot", frames=4, neighbours=True)
+    capsys.readouterr()
+    assert main(["frame", str(shot), "2", "--explain", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    for frame in (1, 3):
+        assert f"frame    {frame}  /Graph/Source2                   computed (read by a neighbouring frame)" in out, out
+    assert not re.search(r"^frame +[13] +/Graph/(Change|Sum)", out, flags=re.M)
+    assert sorted(p.name for p in (shot.parent / "render").iterdir()) == ["toy.0002.json", "toy_change.0002.json"]
+    assert _changes(shot) == [(10, 20, 30)]
+    statuses = explain(shot, capsys)  # the whole shot: frame 1's and 3's Source2 are found
+    assert statuses[1, "Source2"] == statuses[3, "Source2"] == "found"
+
+
+def test_a_shot_too_short_for_an_input_read_at_another_frame_is_invalid(tmp_path, capsys):
+    shot = write_toy_shot(tmp_path / "shot", frames=1, neighbours=True)
+    capsys.readouterr()
+    assert main(["render", str(shot), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert ("/Graph/Change.inputs:previous (toy_change) is read at frame N-1, which no frame of the shot has "
+            "(it has frame 1 only): toy_change needs a shot of 2 frames or more; lengthen the frame range or "
+            "remove /Shot/Change") in err, err
+    assert "/Graph/Change.inputs:next" in err and not (shot.parent / ".celtex").exists()
+
+
 def test_frame_invariant_parameter_recomputes_node_and_downstream_on_all_frames(shot, capsys):
     explain(shot, capsys)
     graph = shot.parent / "graph.usda"

@@ -101,11 +101,38 @@ def test_a_node_that_runs_once_per_shot_runs_once_after_the_frames_on_dask(tmp_p
     assert json.loads((shots["dask"].parent / "render/toy_total.json").read_text())["frames"] == [1, 2, 3, 4]
 
 
+def test_inputs_read_at_other_frames_give_the_same_keys_and_files_on_every_executor(tmp_path, cluster, capsys):
+    """The toy Change reads Source2 at N-1 and N+1: batches of 2 and 3 cut through those reads,
+    and a render of frames 2-3 alone computes frames 1 and 4 of Source2 on every executor."""
+    address, _ = cluster
+    runs = {"serial": [], "pool": ["--workers", "2"], "dask": ["--scheduler", address],
+            "batch2": ["--scheduler", address, "--batch", "2"], "batch3": ["--scheduler", address, "--batch", "3"]}
+    for frames in ("1-5", "2-3"):
+        shots = {name: write_toy_shot(tmp_path / frames / name, frames=5, neighbours=True) for name in runs}
+        summaries = {}
+        for name, extra in runs.items():
+            code, summaries[name], err = render(shots[name], capsys, "--frames", frames, *extra)
+            assert code == 0, err
+        reference = files(shots["serial"])
+        for name in runs:
+            assert summaries[name] == summaries["serial"], (frames, name)
+            assert keys(shots[name]) == keys(shots["serial"]), (frames, name)
+            assert files(shots[name]) == reference, (frames, name)
+    assert "  /Graph/Source2                   4 computed" in summaries["serial"]  # frames 1-4 for 2-3
+    assert sorted(p for p in reference if p.startswith("render/toy_change")) == [
+        "render/toy_change.0002.json", "render/toy_change.0003.json"]
+
+
 def test_ball_on_dask_in_batches_is_byte_identical_to_the_pool(tmp_path, cluster, capsys):
+    """With the motion vectors: frame 2's read the warp of frame 3, in the next batch, and
+    frame 3's the warp of frame 4, which no frame rendered has."""
+    from sample_shots import add_output
+
     address, _ = cluster
     shots = {}
     for name in ("pool", "dask"):
         shots[name] = copy_sample_shot("ball", tmp_path / name)
+        add_output(shots[name], "MotionVectors", "/Graph/MotionVectors.outputs:vectors", "render/ball_vectors.####.exr")
     code, pool_summary, err = render(shots["pool"], capsys, "--frames", "1-3", "--workers", "2")
     assert code == 0, err
     code, dask_summary, err = render(shots["dask"], capsys, "--frames", "1-3", "--scheduler", address, "--batch", "2")
@@ -114,6 +141,8 @@ def test_ball_on_dask_in_batches_is_byte_identical_to_the_pool(tmp_path, cluster
     assert keys(shots["dask"]) == keys(shots["pool"])
     reference = files(shots["pool"])
     assert sum(name.endswith(".exr") for name in reference) >= 3 + 3  # cache entries and render/ball.####.exr
+    assert sum(name.startswith("render/ball_vectors.") for name in reference) == 3
+    assert "  /Graph/Warp                      4 computed" in pool_summary
     assert files(shots["dask"]) == reference
 
 
@@ -208,3 +237,20 @@ def test_batches_hold_frame_specific_tasks_and_shared_stages_are_units_of_their_
         assert unit.deps == [units[1].name]  # Sum reads the shared Scale (which reads Source)
     assert units[1].deps == [units[0].name] and not units[0].deps
     assert len(make_units(plan, None)) == len(plan.tasks) == 1 + 1 + 5 + 5
+
+
+def test_a_task_a_neighbouring_batch_reads_is_a_unit_of_its_own(tmp_path):
+    """Change on frame 2 reads Source2 on frame 3, in the next batch (and frame 3's on frame 2):
+    those two are shared units, which the batches depend on; frame 4's Source2, which only
+    its own batch reads, stays in it. No batch depends on another."""
+    shot = load_shot(write_toy_shot(tmp_path / "s", frames=4, neighbours=True))
+    plan = make_plan(shot, shot.frames, Cache(shot.cache_dir))
+    units = make_units(plan, 2)
+    shared = {(t.node, t.frame) for u in units if not u.name.startswith("frames") for t in u.tasks}
+    assert {("/Graph/Source2", 2), ("/Graph/Source2", 3)} <= shared
+    assert ("/Graph/Source2", 1) not in shared and ("/Graph/Source2", 4) not in shared
+    order = [u.name for u in units]
+    for unit in units:
+        assert all(order.index(d) < order.index(unit.name) for d in unit.deps)  # upstream first
+        if unit.name.startswith("frames"):
+            assert not any(d.startswith("frames") for d in unit.deps), unit.name

@@ -28,28 +28,32 @@ from celtex.graph.shot import Node, Shot, load_shot
 
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory):
-    """The ball (every celtex node type: it delivers its ST-map, AOVs and shading here too, and
-    acquires a texture from its first drawing) and the toy shots
-    (every toy type), frames 1-2 rendered: their tasks for frame 1, and their per-shot tasks,
+    """The ball (every celtex node type: it delivers its ST-map, AOVs, motion vectors and
+    shading here too, and acquires a texture from its first drawing) and the toy shots
+    (every toy type), frames 1-2 rendered: their tasks for frame 1 (frame 2 for a type reading
+    its neighbour frames, which frame 1 has no frame before for), and their per-shot tasks,
     by node type."""
     folder = tmp_path_factory.mktemp("shots")
     ball = copy_sample_shot("ball", folder)
     add_output(ball, "StMap", "/Graph/StMap.outputs:stmap", "render/ball_stmap.####.exr")
     add_output(ball, "Aovs", "/Graph/Aovs.outputs:aovs", "render/ball_aovs.####.exr")
+    add_output(ball, "MotionVectors", "/Graph/MotionVectors.outputs:vectors", "render/ball_vectors.####.exr")
     add_shading(ball)
     add_acquire(ball, "./art/0001.png")
     add_output(ball, "Acquired", "/Graph/Acquire.outputs:texture", "render/acquired.####.exr")
     (folder / "warning").mkdir()
     (folder / "warning" / "shot.usda").write_text(WARNING_SHOT)
     tasks = {}
-    for path in (ball, write_toy_shot(folder / "toy", frames=2, per_shot=True),
+    for path in (ball, write_toy_shot(folder / "toy", frames=3, per_shot=True, neighbours=True),
                  folder / "warning" / "shot.usda", write_fallible_shot(folder / "fallible", fail_frame=-1)):
         assert main(["render", str(path), "--frames", "1-2", "--quiet"]) == 0
         shot = load_shot(path)
         cache = Cache(shot.cache_dir)
-        planned = [*make_plan(shot, [1], cache).tasks.values(), *make_shot_plan(shot, cache, {}).tasks.values()]
-        for task in planned:
-            tasks.setdefault(task.node_type, (shot, cache, task))
+        planned = [*make_plan(shot, [1], cache).tasks.values(), *make_plan(shot, [2], cache).tasks.values(),
+                   *make_shot_plan(shot, cache, {}).tasks.values()]
+        for task in planned:  # the first with every wired input read (none outside the shot)
+            if task.node_type not in tasks or not all(tasks[task.node_type][2].inputs.values()):
+                tasks[task.node_type] = (shot, cache, task)
     yield tasks
     shutil.rmtree(folder)
 
@@ -108,7 +112,7 @@ def _perturbed(p):
 
 def _key(node_type, tmp_path: Path, perturb: str | None, *, path: str = "/N", frame: float = 1.0,
          texts: tuple[str, str] = ("one", "two")) -> str:
-    """The key of a ``node_type`` node at prim ``path`` on ``frame``, every parameter at its
+    """The key of a ``node_type`` node at prim ``path`` on ``frame`` of a shot of frames 1-4, every parameter at its
     default (or its :func:`_perturbed` value for ``perturb``), nothing animated; its asset
     parameters name ``tmp_path``/a.txt (b.txt perturbed), which hold ``texts``."""
     tmp_path.mkdir(parents=True, exist_ok=True)
@@ -128,7 +132,7 @@ def _key(node_type, tmp_path: Path, perturb: str | None, *, path: str = "/N", fr
                 Sdf.AssetPath(str(tmp_path / ("b.txt" if changed else "a.txt"))))
         elif changed:
             prim.CreateAttribute(f"inputs:{p.name}", Sdf.ValueTypeNames.Find(p.type)).Set(_perturbed(p))
-    shot = Shot(tmp_path / "shot.usda", stage, [1, 2], (8, 8), tmp_path, {}, [])
+    shot = Shot(tmp_path / "shot.usda", stage, [1, 2, 3, 4], (8, 8), tmp_path, {}, [])
     node = Node(path, node_type, prim)
     upstream = {i.name: [("1" if i.name == perturb else "0") * 32 + ":out"] for i in node_type.inputs}
     ingredients, _ = node_ingredients(shot, node, frame, upstream,
@@ -154,9 +158,42 @@ def test_the_key_is_stable_and_ignores_the_prim_path(node_type, tmp_path):
 @pytest.mark.parametrize("node_type", registry().types(), ids=lambda t: t.name)
 def test_the_frame_enters_the_key_only_of_a_frame_varying_type(node_type, tmp_path):
     """Nothing the node reads varies in time here: only a frame-varying type's key changes
-    with the frame (DESIGN.md: a frame-invariant node has one key per shot)."""
-    same = _key(node_type, tmp_path, None, frame=1.0) == _key(node_type, tmp_path, None, frame=2.0)
+    with the frame (DESIGN.md: a frame-invariant node has one key per shot). Frames 2 and 3
+    of 1-4, since a node reading its neighbours (motion vectors) tells the shot's first and
+    last frames from the others, which have them."""
+    same = _key(node_type, tmp_path, None, frame=2.0) == _key(node_type, tmp_path, None, frame=3.0)
     assert same != node_type.frame_varying
+
+
+def test_a_node_reading_its_neighbour_frames_keys_its_prims_there_too(tmp_path):
+    """Motion vectors read the camera and the model at N-1 and N+1 too: a change of the camera
+    on frame 1 or 3 only re-keys them on frame 2, and not the AOVs, which read frame 2 alone;
+    the shot's first frame, which has no frame before, keys that too."""
+    def keys(frame):
+        out = {}
+        for node_type in (registry().get("motion_vectors"), registry().get("aovs")):
+            prim = stage.GetPrimAtPath("/N") or stage.DefinePrim("/N")
+            for p in node_type.params:
+                if p.type == "prim":
+                    prim.CreateRelationship(f"inputs:{p.name}").SetTargets(["/Camera"])
+            upstream = {i.name: ["0" * 32 + ":out"] for i in node_type.inputs}
+            node = Node("/N", node_type, prim)
+            out[node_type.name] = hash_ingredients(node_ingredients(shot, node, frame, upstream, None)[0])
+        return out
+
+    stage = Usd.Stage.CreateInMemory()
+    focal = stage.DefinePrim("/Camera", "Camera").CreateAttribute("focalLength", Sdf.ValueTypeNames.Float)
+    for frame in (1, 2, 3):
+        focal.Set(35.0, frame)
+    shot = Shot(tmp_path / "shot.usda", stage, [1, 2, 3], (8, 8), tmp_path, {}, [])
+    before = keys(2)
+    for neighbour in (1, 3):
+        focal.Set(50.0, neighbour)
+        after = keys(2)
+        assert after["motion_vectors"] != before["motion_vectors"] and after["aovs"] == before["aovs"], neighbour
+        focal.Set(35.0, neighbour)
+    assert keys(2) == before
+    assert keys(1)["motion_vectors"] != before["motion_vectors"] and keys(1)["aovs"] == before["aovs"]
 
 
 ASSET_TYPES = [t for t in registry().types() if any(p.type == "asset" for p in t.params)]
