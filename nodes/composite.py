@@ -14,6 +14,13 @@ hand-painted matte in the texture. Here every image is premultiplied scene-linea
 With ``flat_colour`` the layers are painted in flat colour instead of their texture: the
 traditional ink-and-paint frame the paper compares against (Figure 1a beside 1b).
 
+The shaded mode (``shade``, paper §9.1: "it is easy to incorporate many traditional computer
+graphics effects such as highlights, shadows") lights each layer with the passes of a shade
+node (``celtex.nodes.shade``) before the layers are stacked and the ink goes on top, in
+scene-linear: the layer's premultiplied colour times (``ambient`` + the diffuse pass), the
+shadow being in that pass, plus, with ``diffuse+specular``, the highlight pass times the
+layer's alpha (:func:`shade_layer`). Alpha is kept. ``none`` composites as before.
+
 The 8-bit preview is a node of its own (:class:`PreviewNode`, after the composite), not a
 second output of the composite. A node's cache key covers everything its compute reads, so
 a display or view on the composite would re-key the scene-linear frame, and with it the
@@ -36,9 +43,13 @@ from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
 from celtex.nodes.colour import DEFAULT_DISPLAY, DEFAULT_VIEW, OCIO_CONFIG, ColourError, to_display, to_scene_linear
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr, write_png8
-from celtex.nodes.kinds import BEAUTY, FRAME, INK, PREVIEW
+from celtex.nodes.kinds import BEAUTY, FRAME, INK, PREVIEW, SHADING
 
-__all__ = ["CompositeNode", "PreviewNode", "composite_frame", "over", "preview"]
+__all__ = ["SHADE_MODES", "CompositeNode", "PreviewNode", "composite_frame", "over", "preview", "shade_layer"]
+
+#: How the composite lights its layers: not at all, by the diffuse pass (its shadow in it), or
+#: by the diffuse pass and the highlight.
+SHADE_MODES = ("none", "diffuse", "diffuse+specular")
 
 
 def over(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -50,6 +61,26 @@ def over(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if a.shape[-1:] != (4,) or b.shape[-1:] != (4,):
         raise ValueError(f"over needs premultiplied RGBA (..., 4) images, got shapes {a.shape} and {b.shape}")
     return a + (1.0 - a[..., 3:4]) * b
+
+
+def shade_layer(rgba: np.ndarray, diffuse: np.ndarray, specular: np.ndarray | None = None, *,
+                ambient: float = 0.2) -> np.ndarray:
+    """A premultiplied ``(H, W, 4)`` layer lit by its shading passes (§9.1), in scene-linear.
+
+    ``C' = C (ambient + diffuse) + specular α``, alpha kept: ``diffuse`` and ``specular`` are
+    ``(H, W, 3)`` light (a shade node's ``diffuse.*`` and ``specular.*``, the light's colour and
+    the shadow in them, straight); ``ambient`` is the share of the colour kept where no light
+    reaches; ``specular`` None adds no highlight.
+    """
+    rgba = np.asarray(rgba, dtype=np.float32)
+    for name, light in (("diffuse", diffuse), ("specular", specular)):
+        if light is not None and np.shape(light) != rgba.shape[:2] + (3,):
+            raise ValueError(f"the {name} pass must be {rgba.shape[:2] + (3,)} like its layer, got {np.shape(light)}")
+    lit = rgba.copy()
+    lit[..., :3] *= np.float32(ambient) + np.asarray(diffuse, dtype=np.float32)
+    if specular is not None:
+        lit[..., :3] += np.asarray(specular, dtype=np.float32) * rgba[..., 3:4]
+    return lit
 
 
 def _checked_rgba(name: str, pixels: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -65,6 +96,8 @@ def composite_frame(
     ink: np.ndarray,
     *,
     flat_colour: Sequence[float] | np.ndarray | None = None,
+    shading: Sequence[tuple[np.ndarray, np.ndarray | None]] | None = None,
+    ambient: float = 0.2,
 ) -> np.ndarray:
     """Composite one frame: plate, then the rendered layers, then the ink over everything.
 
@@ -83,6 +116,10 @@ def composite_frame(
     flat_colour
         A scene-linear RGB colour, or one per layer ``(L, 3)``: each layer's RGB becomes the
         colour times its alpha (flat ink-and-paint, for before/after comparisons).
+    shading
+        ``(diffuse, specular or None)`` passes per layer, in the layers' order: each layer
+        (after ``flat_colour``) is lit by :func:`shade_layer` with ``ambient`` before the
+        layers are stacked. None: unlit.
 
     Returns
     -------
@@ -95,8 +132,10 @@ def composite_frame(
     shape = ink.shape[:2]
     ink = _checked_rgba("ink", ink, shape)
     frame = _plate_rgba(plate, shape)
+    if shading is not None and len(shading) != len(layers):
+        raise ValueError(f"{len(shading)} shading passes for {len(layers)} layers: one per layer, in their order")
     if layers:
-        frame = over(_layer_stack(layers, shape, flat_colour), frame)
+        frame = over(_layer_stack(layers, shape, flat_colour, shading, ambient), frame)
     elif flat_colour is not None:
         raise ValueError("flat_colour was given but there are no layers to paint")
     return over(ink, frame)
@@ -112,9 +151,9 @@ def _plate_rgba(plate: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray:
 
 
 def _layer_stack(
-    layers: Sequence[tuple[np.ndarray, np.ndarray | None]], shape: tuple[int, int], flat_colour,
+    layers: Sequence[tuple[np.ndarray, np.ndarray | None]], shape: tuple[int, int], flat_colour, shading, ambient,
 ) -> np.ndarray:
-    """All layers flattened into one premultiplied RGBA image, nearest (or last) on top."""
+    """All layers (painted flat, lit) flattened into one premultiplied RGBA image, nearest (or last) on top."""
     count = len(layers)
     rgba = np.stack([_checked_rgba(f"layer {i}", layer, shape) for i, (layer, _) in enumerate(layers)])
     if flat_colour is not None:
@@ -123,6 +162,9 @@ def _layer_stack(
         if colours.shape != (count, 3):
             raise ValueError(f"flat_colour must be one RGB colour or one per layer ({count}, 3), got {np.shape(flat_colour)}")
         rgba = np.concatenate([colours[:, None, None, :] * rgba[..., 3:4], rgba[..., 3:4]], axis=-1)
+    if shading is not None:
+        rgba = np.stack([shade_layer(layer, diffuse, specular, ambient=ambient)
+                         for layer, (diffuse, specular) in zip(rgba, shading)])
 
     has_depth = [depth is not None for _, depth in layers]
     if all(has_depth):
@@ -183,20 +225,46 @@ class CompositeNode(NodeType):
     """Step (f): plate, rendered layers, ink — the finished frame."""
 
     name = "composite"
-    version = 2  # 2: the preview is a node of its own (preview)
-    doc = "Composite the plate, the rendered layers (nearer over farther) and the ink on top (§3f, §7)."
+    version = 3  # 2: the preview is a node of its own (preview); 3: the shaded mode
+    doc = "Composite the plate, the rendered layers (nearer over farther, optionally lit, §9.1) and the ink on top (§3f, §7)."
     environment = (OCIO_CONFIG,)
     inputs = (
         Input("layers", BEAUTY, "rendered layers (R, G, B, A premultiplied, Z depth)", optional=True, multiple=True),
         Input("ink", INK, "the drawing's ink matte from scan"),
+        Input("shading", SHADING, "each layer's shading passes from a shade node, in the order of inputs:layers "
+              "(read when inputs:shade is not none)", optional=True, multiple=True),
     )
     params = (
         Param("plate", "asset", "", "background plate: one file, or one per frame as time samples; empty for none"),
         Param("plate_colourspace", "string", "sRGB Encoded Rec.709 (sRGB)", "the plate's colour space"),
         Param("flat", "bool", False, "paint the layers in flat_colour instead of their texture (ink-and-paint look)"),
         Param("flat_colour", "color3f", (0.8, 0.35, 0.1), "the flat paint colour, scene-linear"),
+        Param("shade", "token", "none", "light the layers with inputs:shading before the ink goes on: none; diffuse "
+              "(colour x (ambient + diffuse), the shadow in it); diffuse+specular (and the highlight added)",
+              choices=SHADE_MODES, animatable=False),
+        Param("ambient", "float", 0.2, "with shade: the share of a layer's colour kept where no light reaches it",
+              range=(0.0, 10.0)),
     )
     outputs = (Output("frame", FRAME, "the frame, premultiplied ACEScg RGBA (schemas/files/composite.md)"),)
+
+    @classmethod
+    def validate(cls, stage, prim) -> list[str]:
+        """A shaded composite needs a light: a shade node's passes on inputs:shading, one per layer."""
+        attr = prim.GetAttribute("inputs:shade")
+        mode = attr.Get() if attr and attr.HasAuthoredValue() else "none"
+        if mode == "none":
+            return []
+        wires = {name: len(a.GetConnections()) if (a := prim.GetAttribute(f"inputs:{name}")) else 0
+                 for name in ("shading", "layers")}
+        where = f"{prim.GetPath()}.inputs:shading"
+        if not wires["shading"]:
+            return [f"{where}: inputs:shade = {mode!r} lights the layers, but nothing is connected here: the shot needs "
+                    "a UsdLux light and a shade node (schemas/files/shade.md) whose outputs:shading is connected here, "
+                    "one per layer; or set inputs:shade = \"none\""]
+        if wires["shading"] != wires["layers"]:
+            return [f"{where}: {wires['shading']} connections for the {wires['layers']} of inputs:layers: one shade "
+                    "node's passes per layer, in the same order"]
+        return []
 
     def compute(self, ctx) -> None:
         p = ctx.params
@@ -207,6 +275,21 @@ class CompositeNode(NodeType):
             image = _read_rgba(path, "rendered layer")
             rgba = np.stack([image.channel(c) for c in "RGBA"], axis=-1)
             layers.append((rgba, image.channel("Z") if "Z" in image.channels else None))
+        shading = None
+        if p["shade"] != "none":
+            shading = []
+            for path in ctx.inputs.get("shading", []):
+                image = _read_rgba(path, "shading passes")
+                if (image.width, image.height) != (ink.shape[1], ink.shape[0]):
+                    raise BadInput(f"the shading passes are {image.width}x{image.height}, the drawing "
+                                   f"{ink.shape[1]}x{ink.shape[0]}", file=str(path))
+                try:
+                    diffuse = np.stack([image.channel(f"diffuse.{c}") for c in "RGB"], axis=-1)
+                    specular = (np.stack([image.channel(f"specular.{c}") for c in "RGB"], axis=-1)
+                                if p["shade"] == "diffuse+specular" else None)
+                except ValueError as exc:
+                    raise BadInput(f"not a shade node's passes: {exc}", file=str(path)) from None
+                shading.append((diffuse, specular))
         plate = None
         if p["plate"]:
             image = _read_rgba(p["plate"], "plate")
@@ -214,7 +297,8 @@ class CompositeNode(NodeType):
                 raise BadInput(f"the plate is {image.width}x{image.height}, the drawing {ink.shape[1]}x{ink.shape[0]}",
                                file=p["plate"])
             plate = to_scene_linear(image.pixels[..., :3], p["plate_colourspace"])
-        frame = composite_frame(plate, layers, ink, flat_colour=tuple(p["flat_colour"]) if p["flat"] else None)
+        frame = composite_frame(plate, layers, ink, flat_colour=tuple(p["flat_colour"]) if p["flat"] else None,
+                                shading=shading, ambient=p["ambient"])
         write_exr(ctx.output("frame"), frame, ("R", "G", "B", "A"))
 
 

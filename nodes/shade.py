@@ -18,6 +18,11 @@ channel                        value (one sample at the pixel centre, like the A
 ``A``                          the render's coverage
 =============================  ======================================================
 
+A pixel the render covers partly but whose centre misses the model takes the passes of the
+nearest seen pixel centre (:func:`celtex.nodes.aovs.extend_to_coverage`, as the ST-map's
+st), so a layer multiplied by them keeps its antialiased edge's colour instead of darkening
+it; 0 where nothing is covered.
+
 L points from the surface to the light: a distant light shines along its local -Z axis
 (UsdLux), a sphere light from its position. The shadow map is the warped model rendered
 from the light by the uv-image's rasterizer (orthographic for a distant light, perspective
@@ -34,7 +39,7 @@ import numpy as np
 
 from celtex.graph.declare import Input, NodeType, Output, Param
 from celtex.graph.errors import BadInput
-from celtex.nodes.aovs import AOV_CHANNELS
+from celtex.nodes.aovs import AOV_CHANNELS, extend_to_coverage
 from celtex.nodes.camera import Camera, look_at_camera
 from celtex.nodes.imageio import ImageReadError, read_image, write_exr
 from celtex.nodes.kinds import AOVS, MESH_OVER, SHADING
@@ -147,6 +152,7 @@ def shading_passes(aovs: dict[str, np.ndarray], camera: Camera, mesh: TriMesh, l
     out[seen, 0:3] = diffuse[:, None] * light.colour
     out[seen, 3:6] = specular[:, None] * light.colour
     out[seen, 6] = shadow
+    out[..., :7] = extend_to_coverage(out[..., :7], seen, aovs["A"])
     return out
 
 
@@ -154,7 +160,7 @@ class ShadeNode(NodeType):
     """§9.1's shading effects: diffuse, highlight and shadow passes of the warped model under a UsdLux light."""
 
     name = "shade"
-    version = 1
+    version = 2  # 2: the passes reach the render's covered edge
     doc = "Diffuse, highlight and shadow passes of the warped model under a UsdLux light (§9.1)."
     inputs = (Input("aovs", AOVS, "the warped model's data passes (aovs)"),
               Input("mesh", MESH_OVER, "the warped mesh layer from warp, for the shadow map"))

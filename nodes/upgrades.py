@@ -4,7 +4,9 @@ functions), so that a shot written by an older celtex renders as it did.
 
 A version step not listed here changed no authored opinion (contact_row v3, a filtered
 resize; v4, selector labels and fallible inputs; silhouette v3, poles on the outline; warp
-v3, open pairs oriented and cut by where their strokes' ends lie): its
+v3, open pairs oriented and cut by where their strokes' ends lie; composite v3, the shaded
+mode, whose parameters default to v2's unlit frame; shade v2, the passes reach the render's
+covered edge): its
 number is all that changes. Each
 function writes the form of the version it upgrades to, frozen here: it never follows later
 edits of the node classes.

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from celtex.nodes.colour import to_scene_linear
-from celtex.nodes.composite import composite_frame, over, preview
+from celtex.nodes.composite import composite_frame, over, preview, shade_layer
 from celtex.nodes.scan import ink_matte
 
 SRGB = "sRGB Encoded Rec.709 (sRGB)"
@@ -125,3 +125,23 @@ def test_bad_layers_are_refused() -> None:
         composite_frame(np.zeros((2, 2, 3)), [], ink)
     with pytest.raises(ValueError, match="flat_colour"):
         composite_frame(None, [(layer, None)], ink, flat_colour=[(1, 0, 0), (0, 1, 0)])
+
+
+def test_a_lit_layer_is_its_colour_times_ambient_plus_diffuse_plus_its_highlight() -> None:
+    rng = np.random.default_rng(9)
+    layer = _flat((0.5, 0.25, 1.0), 0.5)
+    diffuse, specular = rng.random(SHAPE + (3,)), rng.random(SHAPE + (3,))
+    lit = shade_layer(layer, diffuse, specular, ambient=0.1)
+    np.testing.assert_allclose(lit[..., :3], layer[..., :3] * (0.1 + diffuse) + specular * 0.5, rtol=1e-6)
+    np.testing.assert_array_equal(lit[..., 3], layer[..., 3])
+    np.testing.assert_allclose(shade_layer(layer, diffuse, ambient=0.0)[..., :3], layer[..., :3] * diffuse, rtol=1e-6)
+    # in the composite: lit before the depth order and the ink, after flat paint
+    ink = np.zeros(SHAPE + (4,))
+    ink[0, 0, 3] = 1.0
+    frame = composite_frame(None, [(layer, None)], ink, flat_colour=(1, 1, 1), shading=[(diffuse, None)], ambient=0.1)
+    np.testing.assert_allclose(frame[1:, :, :3], (0.5 * (0.1 + diffuse))[1:], rtol=1e-6)
+    np.testing.assert_array_equal(frame[0, 0], [0, 0, 0, 1])
+    with pytest.raises(ValueError, match="2 shading passes for 1 layers"):
+        composite_frame(None, [(layer, None)], ink, shading=[(diffuse, None)] * 2)
+    with pytest.raises(ValueError, match="the diffuse pass must be"):
+        shade_layer(layer, diffuse[:2])

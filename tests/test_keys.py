@@ -15,7 +15,7 @@ from toy_nodes import ToyPeek, ToyPeekAround
 from test_fallible import write as write_fallible_shot
 from test_messages import SHOT as WARNING_SHOT
 from test_acquire import add_acquire
-from test_shade import add_shading
+from test_shade import add_shading, shade_the_composite
 from toy_shot import write_toy_shot
 
 from celtex.graph.cache import Cache
@@ -29,7 +29,7 @@ from celtex.graph.shot import Node, Shot, load_shot
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory):
     """The ball (every celtex node type: it delivers its ST-map, AOVs, motion vectors and
-    shading here too, and acquires a texture from its first drawing) and the toy shots
+    shading here too, composites lit by the shading, and acquires a texture from its first drawing) and the toy shots
     (every toy type), frames 1-2 rendered: their tasks for frame 1 (frame 2 for a type reading
     its neighbour frames, which frame 1 has no frame before for), and their per-shot tasks,
     by node type."""
@@ -39,6 +39,7 @@ def shots(tmp_path_factory):
     add_output(ball, "Aovs", "/Graph/Aovs.outputs:aovs", "render/ball_aovs.####.exr")
     add_output(ball, "MotionVectors", "/Graph/MotionVectors.outputs:vectors", "render/ball_vectors.####.exr")
     add_shading(ball)
+    shade_the_composite(ball, "diffuse+specular")  # the composite lit by them
     add_acquire(ball, "./art/0001.png")
     add_output(ball, "Acquired", "/Graph/Acquire.outputs:texture", "render/acquired.####.exr")
     (folder / "warning").mkdir()

@@ -37,6 +37,23 @@ def test_a_sphere_under_a_distant_light_is_lit_by_its_cosine_and_shades_its_far_
     assert shading["specular.R"][seen][far_side].max() == 0 and shading["specular.R"].max() > 0.95
 
 
+def test_the_passes_reach_the_covered_edge_and_are_zero_outside_it():
+    from scipy.ndimage import binary_dilation, distance_transform_edt
+
+    ball = uv_sphere(1.0, 64, 32)
+    seen = data_passes(ball, CAMERA, np.ones((CAMERA.height, CAMERA.width), np.float32))[..., AOV_CHANNELS.index("id")] > 0
+    coverage = np.where(seen, 1.0, 0.5 * binary_dilation(seen, iterations=2)).astype(np.float32)
+    aovs = data_passes(ball, CAMERA, coverage)
+    out = shading_passes({name: aovs[..., k] for k, name in enumerate(AOV_CHANNELS)}, CAMERA, ball,
+                         Light("distant", DOWN_AND_LEFT, np.ones(3)))
+    edge = (coverage > 0) & ~seen
+    _, (rows, cols) = distance_transform_edt(~seen, return_indices=True)
+    assert edge.sum() > 200
+    assert np.array_equal(out[edge, :7], out[rows[edge], cols[edge], :7])  # the nearest seen centre's
+    assert out[edge, 0].max() > 0.5 and np.all(out[coverage == 0, :7] == 0)
+    assert np.array_equal(out[..., 7], coverage)
+
+
 def ball_over_the_ground() -> TriMesh:
     ball, ground = uv_sphere(0.5, 48, 24), grid_patch(6.0, 6.0, 12, 12)
     ground_points = np.column_stack([ground.points[:, 0], np.full(len(ground.points), -1.5), -ground.points[:, 1]])
@@ -94,7 +111,7 @@ over "Graph"
     def CeltexShade "Shade"
     {
         uniform token node:type = "shade"
-        uniform int node:typeVersion = 1
+        uniform int node:typeVersion = 2
         token inputs:aovs.connect = </Graph/Aovs.outputs:aovs>
         token inputs:mesh.connect = </Graph/Warp.outputs:mesh>
         rel inputs:model = </Model/Mesh>
@@ -158,3 +175,88 @@ def test_a_sphere_light_above_the_ball_casts_the_disc_its_tangent_cone_cuts_from
     shadow = shading["shadow"][on_ground]
     rim = 21.5 * np.tan(np.arcsin(0.5 / 20.0))  # measured: its rim between 0.5353 and 0.5403
     assert shadow[from_axis < rim - 0.02].max() == 0 and shadow[from_axis > rim + 0.02].min() == 1
+
+
+def shade_the_composite(shot, mode: str, *, connected: bool = True) -> None:
+    """Set the lit ball's composite (add_shading first) to ``inputs:shade = mode``, fed the Shade
+    node's passes (or, ``connected=False``, nothing), in its shade layer."""
+    layer = shot.parent / "shade.usda"
+    wire = "        token inputs:shading.connect = [</Graph/Shade.outputs:shading>]\n" if connected else ""
+    over = f'''    over "Composite"
+    {{
+{wire}        uniform token inputs:shade = "{mode}"
+    }}
+}}
+'''
+    layer.write_text(SHADE_LAYER.rstrip()[:-1] + over)
+
+
+def test_the_ball_composited_lit_is_its_unlit_frame_times_ambient_plus_the_light_on_its_normals(tmp_path):
+    """Independent of the shade node: the sun's direction from its rotateX alone, N·L from the
+    AOVs' normals. Lit and shadowed pixels of the frame relate to the unlit frame as
+    0.2 + 1.5 max(N·L, 0) says (ambient 0.2, intensity 1.5); alpha is kept. The unlit mode,
+    shading connected or not, gives the frame of a composite without it, byte for byte."""
+    from scipy.ndimage import binary_erosion
+    from sample_shots import add_output, copy_sample_shot
+
+    from celtex.graph.cli import main
+    from celtex.nodes.imageio import read_image
+
+    shot = copy_sample_shot("ball", tmp_path)
+    add_shading(shot)
+    add_output(shot, "Aovs", "/Graph/Aovs.outputs:aovs", "render/aovs.####.exr")
+    frame = shot.parent / "render" / "ball.0004.exr"
+    frames = {}
+    for name, mode, connected in (("lit", "diffuse", True), ("unlit", "none", True), ("plain", "none", False)):
+        shade_the_composite(shot, mode, connected=connected)
+        assert main(["render", str(shot), "--frames", "4", "--quiet", "--no-sheets"]) == 0
+        frames[name] = frame.read_bytes()
+    assert frames["unlit"] == frames["plain"]  # the frame EXR, header and pixels
+    layer = shot.parent / "shade.usda"
+    layer.write_text(SHADE_LAYER)  # no composite opinion at all: the standard graph's composite
+    assert main(["render", str(shot), "--frames", "4", "--quiet", "--no-sheets"]) == 0
+    assert frame.read_bytes() == frames["plain"]
+
+    shade_the_composite(shot, "diffuse")
+    assert main(["render", str(shot), "--frames", "4", "--quiet", "--no-sheets"]) == 0
+    lit = read_image(frame).pixels
+    frame.write_bytes(frames["plain"])
+    unlit = read_image(frame).pixels
+    aovs = read_image(shot.parent / "render" / "aovs.0004.exr")
+    inside = binary_erosion(aovs.channel("id") > 0, iterations=4)  # inside the outline's ink
+    normal = np.stack([aovs.channel(f"N.{c}") for c in "XYZ"], axis=-1)
+    turn = np.radians(-60.0)  # the sun's rotateX turns its -Z to (0, sin, -cos): towards it, the opposite
+    n_dot_l = normal @ np.array([0.0, -np.sin(turn), np.cos(turn)])
+    want = 0.2 + 1.5 * np.maximum(n_dot_l, 0.0)
+    # away from the terminator, where the shadow map darkens a few pixels of N·L up to 0.07
+    usable = (inside & (np.abs(n_dot_l) > 0.1))[..., None] & (unlit[..., :3] > 0.05)
+    ratio = lit[..., :3] / np.where(unlit[..., :3] > 0, unlit[..., :3], 1.0)
+    error = np.abs(ratio - want[..., None])[usable]
+    assert usable.sum() > 5000 and error.max() < 1e-5, error.max()  # measured 2.6e-7
+    shadowed = usable & (n_dot_l < 0)[..., None]
+    assert shadowed.sum() > 1000 and np.abs(ratio[shadowed] - 0.2).max() < 1e-5  # ambient alone
+    assert np.array_equal(lit[..., 3], unlit[..., 3])
+
+
+def test_a_composite_asking_for_shading_without_a_light_is_an_invalid_shot(tmp_path, capsys):
+    from sample_shots import copy_sample_shot
+
+    from celtex.graph.cli import main
+
+    shot = copy_sample_shot("ball", tmp_path)
+    add_shading(shot)
+    shade_the_composite(shot, "diffuse+specular", connected=False)
+    capsys.readouterr()
+    assert main(["render", str(shot), "--frames", "4", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert ("/Graph/Composite.inputs:shading: inputs:shade = 'diffuse+specular' lights the layers, but nothing is "
+            "connected here: the shot needs a UsdLux light and a shade node") in err, err
+    layer = shot.parent / "shade.usda"  # two passes, from a second shade node, for one layer
+    shade = SHADE_LAYER[SHADE_LAYER.index("    def CeltexShade"):SHADE_LAYER.rindex("}")]
+    text = layer.read_text().replace("uniform token inputs:shade", "token inputs:shading.connect = "
+                                     "[</Graph/Shade.outputs:shading>, </Graph/Shade2.outputs:shading>]\n"
+                                     "        uniform token inputs:shade")
+    layer.write_text(text.replace("    over \"Composite\"", shade.replace('"Shade"', '"Shade2"') + "    over \"Composite\""))
+    assert main(["render", str(shot), "--frames", "4", "--quiet"]) == 2
+    assert "/Graph/Composite.inputs:shading: 2 connections for the 1 of inputs:layers" in capsys.readouterr().err
+    assert not (shot.parent / ".celtex").exists()

@@ -44,7 +44,7 @@ NOTES = [_note("Scan", "scan", "v1 -> v2", "shot.usda, graph.usda"),  # flat-fie
          _note("FitDrawing", "fit", "v1 -> v2", "graph.usda"),
          _note("Warp", "warp", "v1 -> v3", "shot.usda, graph.usda"),  # exact at the markers, off for old shots
          _note("Render", "render", "v1 -> v2", "shot.usda, graph.usda"),  # colour space and wrap from the file
-         _note("Composite", "composite", "v1 -> v2", "shot.usda, graph.usda"),  # the preview node split off
+         _note("Composite", "composite", "v1 -> v3", "shot.usda, graph.usda"),  # the preview node split off
          _note("ContactRow", "contact_row", "v2 -> v4", "shot.usda, graph.usda")]  # the contact_sheet node
 
 
