@@ -135,9 +135,11 @@ def cmd_graph(args) -> int:
             varying = shot.time_varying_params(node)
             label = f"{path.rsplit('/', 1)[-1]}\\n({node.type.name})" + (f"\\nanimated: {', '.join(varying)}" if varying else "")
             print(f'  "{path}" [label="{label}"];')
+            offsets = {i.name: i.frame_text for i in node.type.inputs}
             for name, wires in node.wires.items():
                 for w in wires:
-                    print(f'  "{w.node}" -> "{path}" [label="{w.output} → {name}"];')
+                    at = f" ({offsets[name]})" if offsets[name] else ""
+                    print(f'  "{w.node}" -> "{path}" [label="{w.output} → {name}{at}"];')
         print("}")
         return EXIT_OK
     print(f"shot {shot.path}  frames {shot.frames[0]}-{shot.frames[-1]}  resolution {shot.resolution[0]}x{shot.resolution[1]}")
@@ -145,9 +147,10 @@ def cmd_graph(args) -> int:
         print(f"note: {note}")
     for path, node in shot.nodes.items():
         print(f"{path}  ({node.type.name} v{node.type.version}{running(node.type)})")
+        offsets = {i.name: i.frame_text for i in node.type.inputs}
         for name, wires in node.wires.items():
             for w in wires:
-                print(f"    inputs:{name} <- {w.node}.outputs:{w.output}")
+                print(f"    inputs:{name} <- {w.node}.outputs:{w.output}" + (f"  ({offsets[name]})" if offsets[name] else ""))
         varying = shot.time_varying_params(node)
         if varying:
             print(f"    varies in time: {', '.join('inputs:' + v for v in varying)}")

@@ -91,6 +91,11 @@ def test_an_input_read_at_another_frame_gets_the_neighbour_s_and_nothing_past_th
     shot = write_toy_shot(tmp_path / "shot", frames=4, neighbours=True)
     assert main(["render", str(shot), "--quiet"]) == 0
     assert _changes(shot) == [(None, 10, 20), (10, 20, 30), (20, 30, 40), (30, 40, None)]
+    capsys.readouterr()
+    assert main(["graph", str(shot)]) == 0 and main(["nodes"]) == 0
+    out = capsys.readouterr().out
+    assert "    inputs:previous <- /Graph/Source2.outputs:data  (read at frame N-1)" in out
+    assert "  input  next               number (json), read at frame N+1: the same wire at the frame after" in out
 
 
 def test_a_time_sample_recomputes_the_neighbours_that_read_it_and_nothing_else(tmp_path, capsys):
