@@ -98,6 +98,7 @@ def test_misuse_is_an_invalid_shot(shot, capsys, edit, message):
     ({"frame_varying": True}, "cannot also be frame_varying"),
     ({"inputs": (Input("items", NUMBER, "", multiple=True),)}, "one connection each"),
     ({"params": (Param("offset", "float", 0.0, "animatable"),)}, "animatable=False, and no prim"),
+    ({"inputs": (Input("items", NUMBER, "", frame_offset=-1),)}, "runs at no frame: its inputs take no frame_offset"),
 ])
 def test_a_per_shot_declaration_that_cannot_hold_is_refused(declaration, why):
     base = {"name": "bad_total", "per_shot": True, "inputs": (Input("items", NUMBER, ""),),

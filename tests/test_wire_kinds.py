@@ -27,6 +27,8 @@ def test_a_file_format_is_no_kind():
         Output("uv", "exr", "a bare format")
     with pytest.raises(ValueError, match="unknown file format 'tiff'"):
         WireKind("uv_image", "tiff")
+    with pytest.raises(ValueError, match="frame_offset must be an int, got 0.5"):
+        Input("mesh", WireKind("mesh_over", "usd"), "half a frame back", frame_offset=0.5)
 
 
 def test_every_builtin_input_takes_a_kind_some_builtin_node_writes():
