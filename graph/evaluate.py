@@ -4,8 +4,8 @@ Planning walks the graph upstream-first for each frame and computes every node's
 its declaration (see keys.py); tasks with equal keys are one task, so a frame-invariant
 stage runs once per shot. An input read at another frame (``Input.frame_offset``, motion
 vectors) makes the task depend on its upstream's task at that frame, planned with it, so
-every executor runs the neighbour's upstream first. Running a task finds its committed entry or computes it into
-temporary files and commits them. Everything an executor (in-process, process pool, Dask)
+every executor runs the neighbour's upstream first. Running a task finds its committed
+entry or computes it into temporary files and commits them. Everything an executor (in-process, process pool, Dask)
 needs is a picklable :class:`Task`; it returns an :class:`Outcome`, not arrays.
 
 A node type declared ``per_shot`` (a contact sheet: anything that needs the sequence) is
@@ -38,7 +38,7 @@ from .errors import BadInput, NodeFailure
 from .keys import hash_ingredients, node_ingredients
 from .messages import NOTE, WARNING, Message, manifest_messages
 from .provenance import writing_outputs
-from .shot import Shot
+from .shot import Shot, upstream_closure
 
 
 @dataclass(frozen=True)
@@ -123,13 +123,7 @@ def needed_nodes(shot: Shot) -> list[str]:
 
 def upstream_of(shot: Shot, paths: list[str]) -> list[str]:
     """``paths`` and every node they pull on, upstream first."""
-    needed: set[str] = set()
-    stack = list(paths)
-    while stack:
-        path = stack.pop()
-        if path not in needed:
-            needed.add(path)
-            stack += shot.nodes[path].upstream()
+    needed = upstream_closure(shot.nodes, paths)
     return [p for p in shot.nodes if p in needed]
 
 

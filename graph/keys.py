@@ -8,9 +8,9 @@ node may write the path, as the warp's over does), and the identity of what it d
 reads from outside the shot (``environment``: the OCIO config, for the nodes that convert
 colour). A node with inputs read at other frames (``Input.frame_offset``: motion vectors)
 holds its upstream keys at those frames, and its prims' digests at each of them too (None
-where the frame is outside the shot), since it may read its camera there. Not its own name or prim path, so
-identical nodes share an entry, and not the frame, unless the type is frame-varying: a node
-whose inputs do not vary in time has one key for the shot. A per-shot node's key is over the
+where the frame is outside the shot), since it may read its camera there. Not its own name
+or prim path, so identical nodes share an entry, and not the frame, unless the type is
+frame-varying: a node whose inputs do not vary in time has one key for the shot. A per-shot node's key is over the
 frames it takes and their upstream keys, its parameters resolved once for the shot.
 """
 
@@ -89,8 +89,8 @@ def node_ingredients(shot, node, frame: float | None, upstream: dict[str, list[s
             prim = shot.stage.GetPrimAtPath(value) if value else None
             hashed[p.name] = {"prim": prim_digest(prim, frame), "path": value} if prim else None
             if prim and offsets:  # read at the neighbour frames too (declare.Input.frame_offset)
-                hashed[p.name]["at"] = {f"{o:+d}": None if (at := shot.neighbour(frame, o)) is None else prim_digest(prim, at)
-                                        for o in offsets}
+                at = {o: shot.neighbour(frame, o) for o in offsets}
+                hashed[p.name]["at"] = {f"{o:+d}": None if f is None else prim_digest(prim, f) for o, f in at.items()}
         else:
             hashed[p.name] = value
     ingredients = {"type": node.type.name, "version": node.type.version, "format": FORMAT, "params": hashed,

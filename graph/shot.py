@@ -310,17 +310,24 @@ def load_shot(path: str | os.PathLike, *, cache_dir: str | os.PathLike | None = 
     return Shot(path, stage, frames, resolution, Path(cache_dir), {p: resolved[p] for p in order}, outputs, upgrades)
 
 
+def upstream_closure(nodes: dict[str, Node], paths: list[str]) -> set[str]:
+    """``paths`` and every node of ``nodes`` they pull on."""
+    needed: set[str] = set()
+    stack = list(paths)
+    while stack:
+        if (path := stack.pop()) not in needed and path in nodes:
+            needed.add(path)
+            stack += nodes[path].upstream()
+    return needed
+
+
 def _unreadable_frames(nodes: dict[str, Node], outputs: list[ShotOutput], frames: list[int]) -> list[str]:
     """The wired inputs read at another frame (``Input.frame_offset``) that no frame of the shot
     can read, the shot being too short, of the nodes its outputs need (every node when it names
     none): a shot that asks for motion vectors of a single frame cannot be made."""
     if not frames:  # no frame range: reported already
         return []
-    needed, stack = set(), [o.node for o in outputs] if outputs else list(nodes)
-    while stack:
-        if (path := stack.pop()) not in needed and path in nodes:
-            needed.add(path)
-            stack += nodes[path].upstream()
+    needed = upstream_closure(nodes, [o.node for o in outputs] if outputs else list(nodes))
     problems = []
     for path in sorted(needed):
         node = nodes[path]
