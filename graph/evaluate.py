@@ -140,17 +140,10 @@ def make_plan(shot: Shot, frames: list[int], cache: Cache, nodes: list[str] | No
     if nodes is None:
         nodes = [p for p in needed_nodes(shot) if not shot.nodes[p].type.per_shot]
     planned: dict[int, dict[str, str | None]] = {}  # frame -> node -> key (None: could not be planned)
-
-    def key_at(path: str, frame: int) -> str | None:
-        at = planned.setdefault(frame, {})
-        if path not in at:
-            at[path] = _plan_task(shot, path, frame, cache, plan, key_at)
-        return at[path]
-
     for frame in frames:
         keys: dict[str, str] = {}
         for path in nodes:
-            if (key := key_at(path, frame)) is None:
+            if (key := _key_at(shot, path, frame, cache, plan, planned)) is None:
                 break
             keys[path] = key
         else:
@@ -160,9 +153,20 @@ def make_plan(shot: Shot, frames: list[int], cache: Cache, nodes: list[str] | No
     return plan
 
 
-def _plan_task(shot: Shot, path: str, frame: int, cache: Cache, plan: Plan, key_at) -> str | None:
-    """Plan ``path`` at ``frame`` into ``plan`` (its upstream through ``key_at(node, frame)``);
-    its key, or None when it or its upstream cannot be planned (the failure is in ``plan``)."""
+def _key_at(shot: Shot, path: str, frame: int, cache: Cache, plan: Plan, planned: dict) -> str | None:
+    """The key of ``path`` at ``frame``, planned into ``plan`` once (``planned`` remembers it:
+    frame -> node -> key); None when it or its upstream cannot be planned. Plain functions,
+    no closure: a closure calling itself is a reference cycle that would keep the shot's stage
+    (and its layers, read again by the next load) alive until the garbage collector runs."""
+    at = planned.setdefault(frame, {})
+    if path not in at:
+        at[path] = _plan_task(shot, path, frame, cache, plan, planned)
+    return at[path]
+
+
+def _plan_task(shot: Shot, path: str, frame: int, cache: Cache, plan: Plan, planned: dict) -> str | None:
+    """Plan ``path`` at ``frame`` into ``plan``, its upstream first (:func:`_key_at`); its key,
+    or None when it or its upstream cannot be planned (the failure is in ``plan``)."""
     node = shot.nodes[path]
     offsets = {i.name: i.frame_offset for i in node.type.inputs}
     inputs: dict[str, list[tuple[str, str, str]]] = {}
@@ -170,7 +174,7 @@ def _plan_task(shot: Shot, path: str, frame: int, cache: Cache, plan: Plan, key_
         read_at = shot.neighbour(frame, offsets[name]) if offsets[name] else frame
         inputs[name] = []
         for w in wires if read_at is not None else ():
-            if (upstream_key := key_at(w.node, read_at)) is None:
+            if (upstream_key := _key_at(shot, w.node, read_at, cache, plan, planned)) is None:
                 return None
             inputs[name].append((shot.nodes[w.node].type.name, upstream_key, w.output))
     upstream = {name: [f"{k}:{o}" for _, k, o in wires] for name, wires in inputs.items()}
