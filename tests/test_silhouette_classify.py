@@ -16,9 +16,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from celtex.nodes.curves import BORDER_LABELS as BORDERS  # confidence columns 1 .. 4 (0: the silhouette)
 from celtex.nodes.silhouette import _smoothed_types, classify
-
-BORDERS = ("border:u0", "border:u1", "border:v0", "border:v1")  # confidence columns 1 .. 4
 
 
 def _image(ids, u=None, v=None, Z=None, P=None) -> dict:
@@ -26,7 +25,10 @@ def _image(ids, u=None, v=None, Z=None, P=None) -> dict:
     model (inf on background), P to the pixel's (col, row, 0) / 100: a flat surface."""
     ids = np.asarray(ids, dtype=np.float64)
     rows, cols = np.mgrid[0:ids.shape[0], 0:ids.shape[1]]
-    full = lambda x, default: np.full(ids.shape, default) if x is None else np.asarray(x, dtype=np.float64)  # noqa: E731
+
+    def full(x, default):
+        return np.full(ids.shape, default) if x is None else np.asarray(x, dtype=np.float64)
+
     if P is None:
         P = np.stack([cols, rows, np.zeros_like(cols)], axis=-1) / 100.0
     return {"u": full(u, 0.5), "v": full(v, 0.5), "id": ids, "Z": np.where(ids > 0, full(Z, 1.0), np.inf),

@@ -523,16 +523,19 @@ def test_ordinate_adjustment_with_surface_distances_on_a_flat_sheet_is_the_world
 
 def test_the_defaults_are_the_paper_s_and_the_node_s():
     """§6.1: ε = 1e-4 and f between 2 and 3, the same defaults for ε' and f' (§6.4); every
-    entry point defaults to what the warp node declares."""
+    entry point defaults to what the warp node declares (the exact stage's radius ρ too)."""
     import inspect
 
     from celtex.nodes.warp import WarpNode
 
     declared = {p.name: p.default for p in WarpNode.params}
+    checked = set()
     for function in (warp_screen_points, adjust_ordinates):
         for name, parameter in inspect.signature(function).parameters.items():
-            if name in ("epsilon", "f", "epsilon_adj", "f_adj"):
+            if name in ("epsilon", "f", "epsilon_adj", "f_adj", "exact_radius"):
                 assert parameter.default == declared[name], (function.__name__, name)
+                checked.add(name)
+    assert checked == {"epsilon", "f", "epsilon_adj", "f_adj", "exact_radius"}
     assert declared["epsilon"] == declared["epsilon_adj"] == 1e-4 and 2 <= declared["f"] == declared["f_adj"] <= 3
 
 

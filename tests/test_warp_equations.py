@@ -237,26 +237,37 @@ def test_the_points_are_warped_in_chunks_that_change_nothing(method, monkeypatch
 @pytest.mark.parametrize("distance", ["world", "screen", "surface"])
 def test_the_exact_warp_puts_every_marker_sample_on_its_drawing_point(distance):
     """With ``exact``, eq. (4)'s residual at each sample is added back there: every marker
-    point and pair sample lands on its drawing point; farther than the radius ρ from every
-    sample the warp is eq. (4)'s."""
+    point and pair sample lands on its drawing point. Farther than the radius ρ from every
+    sample, by the warp's own distance, the warp is eq. (4)'s: a point half a pixel from a
+    sample on screen but far from it in 3-D is corrected under screen distance only, one
+    beside it in 3-D but far on screen under world or surface distance only."""
     pins, _, _ = _pins(True)
     rng = np.random.default_rng(5)
     pair = _translated_pair("open", np.column_stack([np.linspace(120, 400, 9), np.full(9, 100.0)]),
                             rng.uniform(-10, 10, (9, 2)), closed=False, weight=1.0)
     markers = [pair, *pins]
     systems = coordinate_systems(markers)
-    far_xy, far_P = np.array([[900.0, 900.0]]), np.array([[30.0, 30.0, 30.0]])
-    p_xy, p_world = np.vstack([systems.model_xy, far_xy]), np.vstack([systems.model_P, far_P])
+    far_xy, far_P = [900.0, 900.0], [30.0, 30.0, 30.0]
+    near_xy, near_P = systems.model_xy[0] + [0.5, 0.0], systems.model_P[0] + [0.01, 0.0, 0.0]
+    p_xy = np.vstack([systems.model_xy, [near_xy, far_xy, far_xy]])       # then: near on screen,
+    p_world = np.vstack([systems.model_P, [far_P, near_P, far_P]])       # near in 3-D, far in both
     surface = None
     if distance == "surface":
         surface = SurfaceDistances(to_vertices=cdist(systems.model_P, p_world),
                                    between_sources=cdist(systems.model_P, systems.model_P))
+    # ρ = 0.25 x 4: 1 px on screen, 1 unit in 3-D
     options = dict(distance=distance, surface_distances=surface, reference_length=4.0, exact_radius=0.25, epsilon=1.0)
     plain = warp_screen_points(p_xy, p_world, markers, **options)
     q = warp_screen_points(p_xy, p_world, markers, exact=True, **options)
-    assert np.abs(q[:-1] - systems.drawing_xy).max() < 2e-5  # measured 2.8e-6 px (the fast path's float32 weights)
-    assert np.abs(plain[:-1] - systems.drawing_xy).max() > 1.0  # eq. (4) alone misses them: measured 49 px, 2.2 on screen
-    np.testing.assert_array_equal(q[-1], plain[-1])
+    K = len(systems.model_xy)
+    assert np.abs(q[:K] - systems.drawing_xy).max() < 2e-5  # measured 2.8e-6 px (the fast path's float32 weights)
+    assert np.abs(plain[:K] - systems.drawing_xy).max() > 1.0  # eq. (4) alone misses them: measured 49 px, 2.2 on screen
+    corrected = np.linalg.norm(q[K:] - plain[K:], axis=1)
+    assert corrected[2] == 0.0
+    if distance == "screen":
+        assert corrected[0] > 0.3 and corrected[1] == 0.0, corrected  # measured 1.0 px
+    else:
+        assert corrected[1] > 10.0 and corrected[0] == 0.0, corrected  # measured 38 px
 
 
 # --- §6.4: eq. (5) ----------------------------------------------------------------------------
