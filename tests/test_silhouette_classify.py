@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from celtex.nodes.curves import BORDER_LABELS as BORDERS  # confidence columns 1 .. 4 (0: the silhouette)
-from celtex.nodes.silhouette import _smoothed_types, classify
+from celtex.nodes.silhouette import UvImageError, _smoothed_types, classify
 
 
 def _image(ids, u=None, v=None, Z=None, P=None) -> dict:
@@ -161,6 +161,25 @@ def test_models_of_different_ids_are_parted_whatever_their_colours():
     image = _image([[1, 1, 2, 2, 0]], Z=[[1.0, 1.0, 2.0, 2.0, 1.0]], P=np.zeros((1, 5, 3)))
     edges = classify(image)
     assert {(p1, p2) for _, _, p1, p2 in _edges(edges)} == {(1, 2), (3, 4)}
+
+
+def test_a_covered_pixel_without_a_finite_u_v_z_or_p_is_refused():
+    """Every pass must be finite where the model covers a pixel (background pixels may hold
+    anything, Z there is +inf): one NaN or infinite value in any of u, v, Z or P is refused."""
+    ids = np.zeros((3, 3))
+    ids[1, 1] = 1
+    u = np.full((3, 3), np.nan)
+    u[1, 1] = 0.5
+    assert len(classify(_image(ids, u=u))["tail"]) == 4  # NaN on the background only: four edges
+    for name, bad in (("u", np.nan), ("v", np.inf), ("Z", np.inf), ("Z", np.nan), ("P", np.nan), ("P", -np.inf)):
+        image = _image(ids)
+        image[name] = image[name].copy()
+        if name == "P":
+            image[name][1, 1, 2] = bad
+        else:
+            image[name][1, 1] = bad
+        with pytest.raises(UvImageError, match="finite"):
+            classify(image)
 
 
 # --- the types (steps 6–9): border confidences in closed form ---------------------------------
@@ -309,3 +328,174 @@ def test_types_are_chosen_from_confidences_summed_over_two_edges_either_side_alo
                      [0.0, 0, 0, 0.9, 0], [0.0, 0, 0, 0.9, 0]])
     # edge 0: u0 1.0 against u1 1.2 -> u1; edge 4 (2..4): v0 1.8 -> v0; edge 1 (0..3): u1 1.2 vs u0 1, v0 0.9 -> u1
     np.testing.assert_array_equal(_smoothed_types(conf, contour), [2, 2, 3, 3, 3])
+
+
+def test_types_are_chosen_from_windows_of_both_sides_on_closed_and_open_contours():
+    """The window against its definition on random confidences: contours of 3 to 14 edges
+    in a random order, closed (the window wraps round) or open (it stops at the ends), and
+    several contours at once; each edge's type is the argmax of its confidences summed
+    over the edges up to two before and two after it along its own contour."""
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        lengths, closed = rng.integers(3, 15, size=3), rng.random(3) < 0.5
+        n = int(lengths.sum())
+        walk = rng.permutation(n)  # edge ids along the contours, one after another
+        contour, windows = np.full(n, -1), {}
+        for start, length, is_closed in zip(np.cumsum(lengths) - lengths, lengths, closed):
+            path = walk[start:start + length]
+            contour[path[:-1]] = path[1:]
+            if is_closed:
+                contour[path[-1]] = path[0]
+            for i, edge in enumerate(path):
+                near = [i + k for k in range(-2, 3)]
+                windows[edge] = [path[j % length] for j in near] if is_closed else [path[j] for j in near
+                                                                                     if 0 <= j < length]
+        conf = rng.random((n, 5))
+        expected = [np.argmax(conf[windows[e]].sum(axis=0)) for e in range(n)]
+        np.testing.assert_array_equal(_smoothed_types(conf, contour), expected)
+
+
+# --- the whole of CLASSIFY against a pixel-by-pixel reference -------------------------------
+
+def _reference_classify(image, *, tolerance, periodic, gap_ratio, borders):
+    """CLASSIFY written out one boundary and one pixel at a time from the module's rules
+    (its docstrings and §4.1), for :func:`classify` to be compared with: the edges as
+    (tail, head, p1, p2) and each one's five confidences."""
+    u, v, ids, Z, P = (image[k] for k in ("u", "v", "id", "Z", "P"))
+    H, W = ids.shape
+
+    def apart(a, b, wrap):  # parameter distance, the short way round where periodic
+        d = abs(a - b)
+        return min(d % 1.0, 1.0 - d % 1.0) if wrap else d
+
+    def covered(r, c):
+        return 0 <= r < H and 0 <= c < W and ids[r, c] > 0
+
+    def same_surface(p, q):  # same model, colours within the tolerance
+        return (covered(*q) and ids[p] == ids[q] and apart(u[p], u[q], periodic[0]) <= tolerance
+                and apart(v[p], v[q], periodic[1]) <= tolerance)
+
+    def step_beyond(p, other):  # 3-D step from p to the pixel beyond it (away from other), on p's model
+        q = (2 * p[0] - other[0], 2 * p[1] - other[1])
+        return float(np.linalg.norm(P[p] - P[q])) if covered(*q) and ids[q] == ids[p] else np.inf
+
+    def gradient(x, p):  # (d/dcol, d/drow) at p from its neighbours on its surface
+        g = []
+        for lo, hi in (((p[0], p[1] - 1), (p[0], p[1] + 1)), ((p[0] - 1, p[1]), (p[0] + 1, p[1]))):
+            has_lo, has_hi = covered(*lo) and same_surface(p, lo), covered(*hi) and same_surface(p, hi)
+            if has_lo and has_hi:
+                g.append((x[hi] - x[lo]) / 2)
+            elif has_lo or has_hi:
+                g.append(x[hi] - x[p] if has_hi else x[p] - x[lo])
+            else:
+                g.append(np.nan)
+        return np.array(g)
+
+    edges, confidences = [], []
+    for a in np.ndindex(H, W):
+        for b, vertical in (((a[0], a[1] + 1), True), ((a[0] + 1, a[1]), False)):
+            if b[0] >= H or b[1] >= W or (ids[a] == 0 and ids[b] == 0):
+                continue
+            if ids[a] > 0 and ids[b] > 0 and ids[a] == ids[b]:
+                if apart(u[a], u[b], periodic[0]) <= tolerance and apart(v[a], v[b], periodic[1]) <= tolerance:
+                    continue  # one colour
+                near, far = (a, b) if Z[a] <= Z[b] else (b, a)
+                step = step_beyond(far, near)
+                if not np.isfinite(step):
+                    step = step_beyond(near, far)
+                if np.linalg.norm(P[a] - P[b]) <= gap_ratio * step:
+                    continue  # neighbours on the surface: a seam or a pole
+            a_closer = ids[a] > 0 and (ids[b] == 0 or Z[a] <= Z[b])
+            p1, p2 = (a, b) if a_closer else (b, a)
+            # corners (x, y) = (col, row) shared by a and b; walked with p1 on the left (y down)
+            start, end = ((a[1] + 1, a[0]), (a[1] + 1, a[0] + 1)) if vertical else ((a[1], a[0] + 1), (a[1] + 1, a[0] + 1))
+            if (p1[1] - p2[1], p1[0] - p2[0]) == (0, 1) or (p1[1] - p2[1], p1[0] - p2[0]) == (-1, 0):
+                start, end = end, start
+            n = np.array([p2[1] - p1[1], p2[0] - p1[0]], float)
+            conf = np.zeros(5)
+            for k, label in enumerate(BORDERS):
+                axis, extremum = divmod(k, 2)
+                if periodic[axis] or label not in borders:
+                    continue
+                x = (u, v)[axis]
+                g = gradient(x, p1)
+                magnitude = float(np.hypot(*g))
+                if np.isfinite(magnitude) and magnitude > 0:
+                    crossing = abs(g @ n) / magnitude
+                else:
+                    magnitude, crossing = tolerance, 1.0
+                d1 = abs(x[p1] - extremum)
+                near_border = np.clip(2.0 - d1 / magnitude, 0.0, 1.0)
+                far_side = 1.0
+                if ids[p2] > 0 and ids[p2] == ids[p1]:
+                    far_side = np.clip((abs(x[p2] - extremum) - d1) / tolerance, 0.0, 1.0)
+                conf[1 + k] = near_border * far_side * (0.6 + 0.4 * crossing)
+            conf[0] = 1.0 - conf[1:].max()
+            edges.append((start[1] * (W + 1) + start[0], end[1] * (W + 1) + end[0], p1[0] * W + p1[1], p2[0] * W + p2[1]))
+            confidences.append(conf)
+    return edges, np.array(confidences)
+
+
+def _scene() -> dict:
+    """A 9 x 11 uv-image of everything CLASSIFY tells apart: model 1 over columns 1..7, down
+    to the image's top edge, u and v curved (quadratic) so that central and one-sided
+    differences differ (each along both axes, so that its gradient crosses the edges at an
+    angle), u near 0 at its left side and v near 1 at its bottom (rows 0..7; row 8 is
+    background); a fold (a patch of far-off surface seen through it, its middle row
+    farther and the others nearer than what is around it); a texture seam where u jumps by
+    0.5 and the surface goes on in 3-D; model 2 on its right, nearer, its u across 0 ≡ 1
+    (a seam too unless u is periodic) and v near 0 at its top; and background."""
+    rows, cols = np.mgrid[0:9, 0:11].astype(float)
+    ids = np.where((cols >= 1) & (cols <= 7) & (rows <= 7), 1.0, 0.0)
+    ids[2:7, 8:11] = 2.0
+    u = 0.004 + 0.012 * cols + 0.002 * cols ** 2 + 0.001 * rows ** 2
+    v = 0.98 - 0.004 * (7 - rows) - 0.0015 * (7 - rows) ** 2 + 0.0004 * cols ** 2
+    Z = 5.0 + 0.01 * rows + 0.013 * cols
+    P = np.stack([cols, rows, np.zeros_like(cols)], axis=-1) / 100.0
+    fold = (rows >= 3) & (rows <= 5) & (cols >= 2) & (cols <= 4)
+    u[fold], v[fold] = 0.6 + 0.01 * cols[fold], 0.3 + 0.01 * rows[fold]
+    Z[fold] += np.where(rows[fold] == 4, 2.0, -1.0)
+    P[fold, 2] = 0.5
+    seam = (cols == 6) | (cols == 7)
+    u[seam] += 0.5
+    two = ids == 2
+    u[two] = (0.99 + 0.02 * (cols[two] - 8)) % 1.0  # 0.99, 0.01, 0.03: across u = 0 ≡ 1 when u is periodic
+    v[two] = 0.01 + 0.012 * (rows[two] - 2) + 0.003 * (cols[two] - 8) ** 2
+    Z[two] = 4.0 + 0.01 * rows[two]
+    P[two, 2] = -1.0
+    return _image(ids, u=u, v=v, Z=Z, P=P)
+
+
+def _edge_scene() -> dict:
+    """A 4 x 5 ring of one surface round the image's edges, background inside: every pixel
+    beside the background has neighbours across the image's edge whose flat index would wrap
+    to the far side of the image, on the same surface (colours within the tolerance 0.2 of
+    the test), so a neighbour taken across the edge would change a gradient."""
+    rows, cols = np.mgrid[0:4, 0:5].astype(float)
+    ids = np.ones((4, 5))
+    ids[1:3, 1:4] = 0.0
+    ids[[0, 3], 2] = 0.0
+    u = 0.05 + 0.03 * cols + 0.01 * rows ** 2
+    v = 0.97 - 0.02 * rows - 0.01 * cols ** 2
+    return _image(ids, u=u, v=v, Z=5.0 + 0.01 * rows + 0.02 * cols)
+
+
+@pytest.mark.parametrize("periodic", [(False, False), (True, False), (False, True)])
+def test_classify_matches_a_pixel_by_pixel_reference(periodic):
+    """Every edge of a small scene of folds, a seam, two models and the image's edges, its
+    closer and farther pixel, its direction and its five confidences, as a pixel-by-pixel
+    reading of the rules gives them; with u or v periodic (no borders of that parameter,
+    colours compared modulo 1) and with only some border kinds; and on a ring of one surface
+    round the image's edges, whose neighbours are never taken across them."""
+    for image, tolerance, count in ((_scene(), 0.05, 41), (_edge_scene(), 0.2, 12)):
+        for borders in (BORDERS, ("border:u0", "border:v1")):
+            options = dict(tolerance=tolerance, periodic=periodic, gap_ratio=3.0, borders=borders)
+            edges = classify(image, **options)
+            expected, confidence = _reference_classify(image, **options)
+            got = list(zip(*(edges[k].tolist() for k in ("tail", "head", "p1", "p2"))))
+            assert sorted(got) == sorted(expected) and len(got) == len(set(got))
+            order = {edge: i for i, edge in enumerate(expected)}
+            mine = confidence[[order[edge] for edge in got]]
+            np.testing.assert_allclose(edges["confidence"], mine, atol=1e-12)
+            np.testing.assert_array_equal(edges["type"], np.argmax(mine, axis=1))
+            assert len(got) == count  # the fold's outline and model 2's, model 1's left side; the ring's inside
