@@ -102,15 +102,15 @@ def test_a_periodic_parameter_is_compared_modulo_1():
     assert len(classify(as_v, **dict(options, periodic=(True, False)))["tail"]) == 1
 
 
-def _gap_row(gap, *, far_step, near_step, beyond_far=True, beyond_near=True, far_id=1):
-    """A row of one model with a colour jump between pixels 2 (nearer, Z = 1) and 3 (farther,
-    Z = 2): 3-D ``gap`` between them, ``near_step`` from 2 to 1 and ``far_step`` from 3 to 4.
-    Without ``beyond_far`` pixel 4 is background (or of model ``far_id``); without
-    ``beyond_near`` pixels 0 and 1 are."""
+def _gap_row(gap, *, far_step, near_step, beyond_far=True, beyond_near=True, far_id=0, model=1):
+    """A row of one model (id ``model``) with a colour jump between pixels 2 (nearer, Z = 1)
+    and 3 (farther, Z = 2): 3-D ``gap`` between them, ``near_step`` from 2 to 1 and
+    ``far_step`` from 3 to 4. Without ``beyond_far`` pixel 4 is background (or of model
+    ``far_id``); without ``beyond_near`` pixels 0 and 1 are."""
     x = np.cumsum([0.0, near_step, near_step, gap, far_step])
-    ids = np.array([[1, 1, 1, 1, 1]], float)
+    ids = np.full((1, 5), float(model))
     if not beyond_far:
-        ids[0, 4] = far_id if far_id != 1 else 0
+        ids[0, 4] = far_id
     if not beyond_near:
         ids[0, :2] = 0
     P = np.stack([x, np.zeros(5), np.zeros(5)], axis=-1)[None]
@@ -118,12 +118,15 @@ def _gap_row(gap, *, far_step, near_step, beyond_far=True, beyond_near=True, far
 
 
 def _jump_edges(image, gap_ratio=3.0) -> int:
-    """How many edges lie between pixels 2 and 3 (the colour jump), both ways of looking."""
+    """How many edges part two pixels of one model (the colour jump), looked at four ways:
+    as it is, transposed, and mirrored (the farther pixel then first)."""
     counts = []
-    for picture in (image, _transposed(image)):
-        edges = classify(picture, tolerance=0.05, gap_ratio=gap_ratio)
-        counts.append(int(np.sum((edges["p1"] == 2) & (edges["p2"] == 3))))
-    assert counts[0] == counts[1]
+    for picture, along in ((image, 1), (_transposed(image), 0)):
+        for view in (picture, {k: np.flip(x, axis=along) for k, x in picture.items()}):
+            edges = classify(view, tolerance=0.05, gap_ratio=gap_ratio)
+            ids = view["id"].ravel()
+            counts.append(int(np.sum(ids[edges["p1"]] == ids[edges["p2"]])))
+    assert len(set(counts)) == 1, counts
     return counts[0]
 
 
@@ -142,9 +145,10 @@ def test_a_colour_jump_inside_a_model_is_an_edge_only_across_a_3d_gap_judged_on_
 def test_where_the_farther_pixel_has_nothing_beyond_it_the_nearer_side_sets_the_scale():
     """Where the pixel beyond the farther one is background or another model (or off the
     image), the step from the nearer pixel to the one beyond it sets the scale instead."""
-    for far_id in (0, 2):
-        assert _jump_edges(_gap_row(3.5, far_step=100.0, near_step=1.0, beyond_far=False, far_id=far_id)) == 1
-        assert _jump_edges(_gap_row(2.5, far_step=0.01, near_step=1.0, beyond_far=False, far_id=far_id)) == 0
+    for model, far_id in ((1, 0), (1, 2), (2, 1)):
+        options = dict(beyond_far=False, far_id=far_id, model=model)
+        assert _jump_edges(_gap_row(3.5, far_step=100.0, near_step=1.0, **options)) == 1
+        assert _jump_edges(_gap_row(2.5, far_step=0.01, near_step=1.0, **options)) == 0
     off_image = _gap_row(3.5, far_step=1.0, near_step=1.0)
     off_image = {k: x[:, :4] for k, x in off_image.items()}
     assert _jump_edges(off_image) == 1
@@ -161,6 +165,17 @@ def test_models_of_different_ids_are_parted_whatever_their_colours():
     image = _image([[1, 1, 2, 2, 0]], Z=[[1.0, 1.0, 2.0, 2.0, 1.0]], P=np.zeros((1, 5, 3)))
     edges = classify(image)
     assert {(p1, p2) for _, _, p1, p2 in _edges(edges)} == {(1, 2), (3, 4)}
+
+
+def test_the_tolerance_must_be_positive():
+    """A tolerance of 0 would part every two pixels whose colours differ at all, a negative
+    one every two pixels: both are refused."""
+    ids = np.zeros((3, 3))
+    ids[1, 1] = 1
+    for tolerance in (0.0, -0.5, -2.0):
+        with pytest.raises(ValueError, match="tolerance must be positive"):
+            classify(_image(ids), tolerance=tolerance)
+    assert len(classify(_image(ids), tolerance=1e-6)["tail"]) == 4
 
 
 def test_a_covered_pixel_without_a_finite_u_v_z_or_p_is_refused():
@@ -298,6 +313,12 @@ def test_a_border_needs_the_farther_pixel_farther_from_the_extremum_on_the_same_
     edges = classify(_fold(0.01, far_id=2), tolerance=0.05)
     (k,) = np.flatnonzero(edges["p1"] == 5)
     assert edges["confidence"][k, 1] == pytest.approx(0.5, abs=1e-12)
+    # mirrored, u -> 1 - u: the same near u = 1 (column 2 of the confidences)
+    for u_far, far in ((0.5, 1.0), (0.06, 0.6), (0.045, 0.3), (0.01, 0.0)):
+        image = _fold(u_far)
+        edges = classify(dict(image, u=1.0 - image["u"]), tolerance=0.05)
+        (k,) = np.flatnonzero(edges["p1"] == 5)
+        assert edges["confidence"][k, 2] == pytest.approx(0.5 * far, abs=1e-12), u_far
 
 
 # --- _smoothed_types ------------------------------------------------------------------------
@@ -444,7 +465,8 @@ def _scene() -> dict:
     background); a fold (a patch of far-off surface seen through it, its middle row
     farther and the others nearer than what is around it); a texture seam where u jumps by
     0.5 and the surface goes on in 3-D; model 2 on its right, nearer, its u across 0 ≡ 1
-    (a seam too unless u is periodic) and v near 0 at its top; and background."""
+    from column 8 to 9 and v from row 2 to 3 (seams too where they are not periodic); and
+    background."""
     rows, cols = np.mgrid[0:9, 0:11].astype(float)
     ids = np.where((cols >= 1) & (cols <= 7) & (rows <= 7), 1.0, 0.0)
     ids[2:7, 8:11] = 2.0
@@ -460,7 +482,7 @@ def _scene() -> dict:
     u[seam] += 0.5
     two = ids == 2
     u[two] = (0.99 + 0.02 * (cols[two] - 8)) % 1.0  # 0.99, 0.01, 0.03: across u = 0 ≡ 1 when u is periodic
-    v[two] = 0.01 + 0.012 * (rows[two] - 2) + 0.003 * (cols[two] - 8) ** 2
+    v[two] = (0.99 + 0.012 * (rows[two] - 2) + 0.003 * (cols[two] - 8) ** 2) % 1.0  # across v = 0 ≡ 1 too
     Z[two] = 4.0 + 0.01 * rows[two]
     P[two, 2] = -1.0
     return _image(ids, u=u, v=v, Z=Z, P=P)
@@ -480,14 +502,35 @@ def _edge_scene() -> dict:
     return _image(ids, u=u, v=v, Z=5.0 + 0.01 * rows + 0.02 * cols)
 
 
+def _tie_scene() -> dict:
+    """A 4 x 8 uv-image at one depth throughout, in sixteenths (exact in binary): model 2
+    over columns 1..3, u stepping by exactly the tolerance 0.25 from column to column and v
+    by exactly 0.25 between rows 0 and 1 (neighbours on one surface still: a jump is "more
+    than the tolerance"); model 1 over columns 4..7, its colours within the tolerance of
+    model 2's where they meet (another surface all the same: another id), with a jump in u
+    between columns 5 and 6 across a 3-D gap of 0.1, 0.01 beyond column 6 but 1.0 beyond
+    column 5 (so which of the two is taken as the farther decides it)."""
+    rows, cols = np.mgrid[0:4, 0:8].astype(float)
+    ids = np.where(cols >= 4, 1.0, np.where(cols >= 1, 2.0, 0.0))
+    u = np.select([cols >= 6, cols >= 4], [0.25 + (cols - 6) / 16, 0.625 + (cols - 4) / 16],
+                  0.0625 + 0.25 * (cols - 1)) + rows / 64
+    v = np.array([0.5, 0.75, 0.8125, 0.875])[rows.astype(int)] + cols / 128
+    x = np.array([0.0, 0.01, 0.02, 0.03, 0.04, 1.04, 1.14, 1.15])[cols.astype(int)]
+    P = np.stack([x, rows / 100, np.zeros_like(x)], axis=-1)
+    return _image(ids, u=u, v=v, Z=np.full((4, 8), 5.0), P=P)
+
+
 @pytest.mark.parametrize("periodic", [(False, False), (True, False), (False, True)])
 def test_classify_matches_a_pixel_by_pixel_reference(periodic):
     """Every edge of a small scene of folds, a seam, two models and the image's edges, its
     closer and farther pixel, its direction and its five confidences, as a pixel-by-pixel
     reading of the rules gives them; with u or v periodic (no borders of that parameter,
-    colours compared modulo 1) and with only some border kinds; and on a ring of one surface
-    round the image's edges, whose neighbours are never taken across them."""
-    for image, tolerance, count in ((_scene(), 0.05, 41), (_edge_scene(), 0.2, 12)):
+    colours compared modulo 1) and with only some border kinds; on a ring of one surface
+    round the image's edges, whose neighbours are never taken across them; and where
+    colours differ by exactly the tolerance and two models meet at one depth (the first
+    pixel, left or above, is then the closer, as the 3-D gap test takes the other as the
+    farther)."""
+    for image, tolerance, count in ((_scene(), 0.05, 41), (_edge_scene(), 0.2, 12), (_tie_scene(), 0.25, 12)):
         for borders in (BORDERS, ("border:u0", "border:v1")):
             options = dict(tolerance=tolerance, periodic=periodic, gap_ratio=3.0, borders=borders)
             edges = classify(image, **options)
@@ -498,4 +541,4 @@ def test_classify_matches_a_pixel_by_pixel_reference(periodic):
             mine = confidence[[order[edge] for edge in got]]
             np.testing.assert_allclose(edges["confidence"], mine, atol=1e-12)
             np.testing.assert_array_equal(edges["type"], np.argmax(mine, axis=1))
-            assert len(got) == count  # the fold's outline and model 2's, model 1's left side; the ring's inside
+            assert len(got) == count  # the outlines of the fold, of model 2 and model 1's left side; the ring's inside; three sides
