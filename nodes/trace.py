@@ -14,14 +14,21 @@ ink, not an intensity edge:
 4. successive candidates are joined by the minimum-cost 8-connected path
    (``scipy.sparse.csgraph.dijkstra``) over a graph restricted to a band around the drawn
    segment, so the work per segment stays bounded and the path cannot wander to other lines;
+   so are the candidates of every other point, a path passing the point between them by
+   (:func:`_pass_paths`);
 5. one candidate per stroke point is chosen for the whole stroke at once, by dynamic
    programming over the stroke (Viterbi): the cost of a choice is how far each chosen line
-   lies from its stroke point (:data:`SNAP_DISTANCE_COST` per px) plus the blank paper the
+   lies from its stroke point (:data:`SNAP_DISTANCE_COST` per px), the blank paper the
    paths between them cross (:data:`PAPER_CROSSING_COST` per px, :data:`PAPER_STRETCH_COST`
-   per stretch). Going from one line of a doubled pair to the other costs the paper between
-   them twice, so the trace follows one line consistently, the one nearest the stroke
-   overall (or, with ``prefer``, the outer or the inner one), and never zig-zags across the
-   paper between them;
+   per stretch) and how far those paths turn (:data:`TURNING_COST` per radian,
+   :func:`path_turning`: Mortensen and Barrett's smoothness, a line carries on the way it
+   goes). Going from one line of a doubled pair to the other costs the paper between them
+   twice or, where the two touch, a turn there and back; so the trace follows one line
+   consistently, the one nearest the stroke overall (or, with ``prefer``, the outer or the
+   inner one), and never zig-zags across the paper between them. A stroke point may be
+   passed by, the path running within ``snap_radius`` of it, instead of anchored on a line
+   near it: where a stroke point lies on the other line of a doubled pair, or on a branch,
+   and the line followed has no candidate of its own there, the trace keeps to its line;
 6. the path round each anchor is re-routed along the line's centre
    (:func:`_reroute_at_anchors`), and out-and-back spikes are cut (:func:`remove_spikes`):
    a stroke point on a sharp corner, or on a line's overshoot past a corner, made the path
@@ -80,6 +87,23 @@ ANCHOR_DISTANCE_COST = 0.3
 #: on the paper between); at 2 and 10, 8 switch, each where the two lines touch (8 px).
 PAPER_CROSSING_COST = 2.0
 PAPER_STRETCH_COST = 10.0
+
+#: Cost per radian that the path between two chosen candidates turns (:func:`path_turning`):
+#: Mortensen and Barrett's smoothness term [16], "a high cost for sharp changes in boundary
+#: direction". A line carries on the way it goes; a path that leaves one line of a doubled
+#: pair for the other where the two touch turns there and back, and one that takes a branch
+#: leaving the line turns off it. Measured on the 14 JoSTC frames (bench/bench_trace_lineart.py,
+#: 3 strokes per line): at 0, 8 of the 36 strokes over the rough frames' doubled lines switch
+#: line and 4 of 150 over crowded ones; at 2 and 3, 6 and 1 (3 leaves the single lines' d_ink
+#: mean 0.276 -> 0.274 px rough, 0.257 clean); at 4 one trace over a tangle takes a shortcut
+#: (max 2.2 -> 3.7 px off the ink). A hairpin turns by pi, which at 3 costs less than one
+#: stretch of paper (PAPER_STRETCH_COST + PAPER_CROSSING_COST): no turn is worth a shortcut
+#: across the paper.
+TURNING_COST = 3.0
+
+#: px: a path's turning is measured on the polygon within this distance of its pixels, so the
+#: 45-degree steps of an 8-connected run along a straight line do not count as turns.
+TURNING_TOLERANCE = 1.0
 
 #: With ``prefer`` "outer" or "inner": cost per line between a candidate and the preferred
 #: side (the outermost line costs nothing, the next one in this much, ...).
@@ -263,12 +287,18 @@ def _distance_to_segment(points: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> 
 
 def _segment_band(shape: tuple[int, int], p0: np.ndarray, p1: np.ndarray, radius: float) -> tuple[slice, slice, np.ndarray]:
     """The pixels whose centres lie within ``radius`` of segment p0-p1: a window and mask."""
-    lo = np.floor(np.minimum(p0, p1) - radius).astype(int)
-    hi = np.ceil(np.maximum(p0, p1) + radius).astype(int) + 1
+    return _polyline_band(shape, np.array([p0, p1]), radius)
+
+
+def _polyline_band(shape: tuple[int, int], points: np.ndarray, radius: float) -> tuple[slice, slice, np.ndarray]:
+    """The pixels whose centres lie within ``radius`` of a polyline (k, 2): a window and mask."""
+    lo = np.floor(points.min(axis=0) - radius).astype(int)
+    hi = np.ceil(points.max(axis=0) + radius).astype(int) + 1
     col0, row0 = max(lo[0], 0), max(lo[1], 0)
     col1, row1 = min(hi[0], shape[1]), min(hi[1], shape[0])
     rows, cols = np.mgrid[row0:row1, col0:col1]
-    distance = _distance_to_segment(np.stack([cols + 0.5, rows + 0.5], axis=-1), p0, p1)
+    centres = np.stack([cols + 0.5, rows + 0.5], axis=-1)
+    distance = np.min([_distance_to_segment(centres, a, b) for a, b in zip(points[:-1], points[1:])], axis=0)
     return slice(row0, row1), slice(col0, col1), distance <= radius
 
 
@@ -380,43 +410,105 @@ def _drawn_pixels(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
     return np.rint(a + t * (b - a)).astype(int)
 
 
+def simplify_path(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """The polyline through the fewest of ``points`` (n, 2) that no point is farther than
+    ``tolerance`` from (Douglas and Peucker's recursive split at the farthest point): the
+    indices kept, the first and last always among them."""
+    points = np.asarray(points, dtype=np.float64)
+    keep = np.zeros(len(points), dtype=bool)
+    keep[[0, -1]] = True
+    spans = [(0, len(points) - 1)]
+    while spans:
+        a, b = spans.pop()
+        if b - a < 2:
+            continue
+        distance = _distance_to_segment(points[a + 1:b], points[a], points[b])
+        farthest = a + 1 + int(np.argmax(distance))
+        if distance.max() > tolerance:
+            keep[farthest] = True
+            spans += [(a, farthest), (farthest, b)]
+    return np.flatnonzero(keep)
+
+
+def path_turning(pixels: np.ndarray, *, tolerance: float = TURNING_TOLERANCE) -> float:
+    """How far a pixel path turns, in radians: the summed absolute turn at the corners of the
+    path simplified to within ``tolerance`` px (:func:`simplify_path`), so the steps of an
+    8-connected run along a straight line (within a pixel of it) do not count.
+
+    A straight run turns by 0, an L corner by pi/2, an out-and-back by pi whatever its length,
+    a jog from one of two parallel lines to the other by twice the angle it crosses at.
+    """
+    points = np.asarray(pixels, dtype=np.float64)
+    if len(points) < 3:
+        return 0.0
+    corners = points[simplify_path(points, tolerance)]
+    steps = np.diff(corners, axis=0)
+    heading = np.arctan2(steps[:, 0], steps[:, 1])
+    return float(np.abs(np.angle(np.exp(1j * np.diff(heading)))).sum())
+
+
 @dataclass
 class _Segment:
-    """The paths between every candidate of one stroke point and every one of the next."""
+    """The paths between every candidate of one stroke point and every one of the next (or, a
+    pass, of the point after next: the one between is passed by, not anchored)."""
 
     paths: dict[tuple[int, int], np.ndarray]      # (a, b) -> (n, 2) rows, cols
     crossing: np.ndarray                           # (A, B) cost of the paper each path crosses
     drawn: np.ndarray                              # (A, B) bool: kept as drawn (no ink)
+    turning: np.ndarray | None = None              # (A, B) radians each path turns (path_turning)
+    passed: np.ndarray | None = None               # (A, B) a pass: the cost of the point passed by
+
+    @property
+    def cost(self) -> np.ndarray:
+        """(A, B): what taking each path costs the trace (paper, turning, a point passed by)."""
+        total = self.crossing
+        if self.turning is not None:
+            total = total + TURNING_COST * self.turning
+        if self.passed is not None:
+            total = total + self.passed
+        return total
+
+
+def _ink_paths(cost, ink, walk, starts, ends, band_radius, max_gap_fraction):
+    """Minimum-cost paths within the band round the polyline ``walk`` from each of ``starts``
+    to each of ``ends`` (candidates ``(row, col, cost)``; None, a point kept as drawn, has
+    none), kept where at most ``max_gap_fraction`` of a path's pixels are off the ink: the
+    paths by pair, and per pair the paper it crosses and how far it turns (0 where none)."""
+    paths, crossing = {}, np.zeros((len(starts), len(ends)))
+    turning = np.zeros((len(starts), len(ends)))
+    pairs = [(a, b) for a in range(len(starts)) for b in range(len(ends))
+             if starts[a] is not None and ends[b] is not None]
+    if not pairs:
+        return paths, crossing, turning
+    # wide enough to hold every candidate (a search stretched by ``prefer`` reaches farther)
+    anchors = np.array([[c[1] + 0.5, c[0] + 0.5] for c in (*starts, *ends) if c is not None])
+    reach = np.min([_distance_to_segment(anchors, a, b) for a, b in zip(walk[:-1], walk[1:])], axis=0)
+    rows, cols, band = _polyline_band(cost.shape, walk, max(band_radius, float(reach.max()) + 1.5))
+    graph, index, band_rows, band_cols = _band_graph(cost[rows, cols], band)
+    sources = sorted({a for a, _ in pairs})
+    local = [index[starts[a][0] - rows.start, starts[a][1] - cols.start] for a in sources]
+    _, predecessors = csgraph.dijkstra(graph, directed=False, indices=local, return_predecessors=True)
+    for a, b in pairs:
+        target = index[ends[b][0] - rows.start, ends[b][1] - cols.start]
+        found = _walk_back(predecessors[sources.index(a)], local[sources.index(a)], target)
+        if found is None:
+            continue
+        path = np.stack([band_rows[found] + rows.start, band_cols[found] + cols.start], axis=1)
+        off_ink = ~ink[path[:, 0], path[:, 1]]
+        if np.mean(off_ink) <= max_gap_fraction:
+            paths[a, b] = path
+            stretches = np.count_nonzero(np.diff(off_ink.astype(np.int8)) == 1) + int(off_ink[0])
+            crossing[a, b] = PAPER_CROSSING_COST * np.count_nonzero(off_ink) + PAPER_STRETCH_COST * stretches
+            turning[a, b] = path_turning(path)
+    return paths, crossing, turning
 
 
 def _segment_paths(cost, ink, p0, p1, starts, ends, band_radius, max_gap_fraction) -> _Segment:
     """Minimum-cost paths within the band round p0-p1 from each of ``starts`` to each of
-    ``ends`` (candidates ``(row, col, cost)``, or None for a point kept as drawn)."""
-    shape = cost.shape
-    paths, crossing = {}, np.zeros((len(starts), len(ends)))
+    ``ends`` (candidates ``(row, col, cost)``, or None for a point kept as drawn); a pair
+    with no path on the ink is kept as drawn (a straight run, all of it paper)."""
+    paths, crossing, turning = _ink_paths(cost, ink, np.array([p0, p1]), starts, ends, band_radius, max_gap_fraction)
     drawn = np.zeros((len(starts), len(ends)), dtype=bool)
-    snapped_pairs = [(a, b) for a in range(len(starts)) for b in range(len(ends))
-                     if starts[a] is not None and ends[b] is not None]
-    if snapped_pairs:
-        # wide enough to hold every candidate (a search stretched by ``prefer`` reaches farther)
-        anchors = np.array([[c[1] + 0.5, c[0] + 0.5] for c in (*starts, *ends) if c is not None])
-        radius = max(band_radius, float(_distance_to_segment(anchors, p0, p1).max()) + 1.5)
-        rows, cols, band = _segment_band(shape, p0, p1, radius)
-        graph, index, band_rows, band_cols = _band_graph(cost[rows, cols], band)
-        sources = sorted({a for a, _ in snapped_pairs})
-        local = [index[starts[a][0] - rows.start, starts[a][1] - cols.start] for a in sources]
-        _, predecessors = csgraph.dijkstra(graph, directed=False, indices=local, return_predecessors=True)
-        for a, b in snapped_pairs:
-            target = index[ends[b][0] - rows.start, ends[b][1] - cols.start]
-            found = _walk_back(predecessors[sources.index(a)], local[sources.index(a)], target)
-            if found is None:
-                continue
-            path = np.stack([band_rows[found] + rows.start, band_cols[found] + cols.start], axis=1)
-            off_ink = ~ink[path[:, 0], path[:, 1]]
-            if np.mean(off_ink) <= max_gap_fraction:
-                paths[a, b] = path
-                stretches = np.count_nonzero(np.diff(off_ink.astype(np.int8)) == 1) + int(off_ink[0])
-                crossing[a, b] = PAPER_CROSSING_COST * np.count_nonzero(off_ink) + PAPER_STRETCH_COST * stretches
     for a in range(len(starts)):
         for b in range(len(ends)):
             if (a, b) in paths:
@@ -427,7 +519,29 @@ def _segment_paths(cost, ink, p0, p1, starts, ends, band_radius, max_gap_fractio
             paths[a, b] = path
             drawn[a, b] = True
             crossing[a, b] = PAPER_CROSSING_COST * len(path) + PAPER_STRETCH_COST
-    return _Segment(paths, crossing, drawn)
+    return _Segment(paths, crossing, drawn, turning)
+
+
+def _pass_paths(cost, ink, p0, via, p1, starts, ends, band_radius, max_gap_fraction, snap_radius) -> _Segment:
+    """Paths from each of ``starts`` (candidates of p0) to each of ``ends`` (of p1) that pass
+    the stroke point ``via`` between them by, within the band round p0-via-p1: the trace need
+    not anchor on a line near every stroke point, only pass within ``snap_radius`` of it.
+
+    A stroke point on the other line of a doubled pair, or on a branch, where the line the
+    stroke follows passes a few px off without a candidate of its own (where a branch leaves
+    it, its nearest point is the junction, no minimum), is passed by on that line. Passing
+    costs what a candidate there would: :data:`SNAP_DISTANCE_COST` per px from ``via`` to the
+    path less 1 px (``passed``); a pair with no path on the ink, or one passing farther than
+    ``snap_radius``, cannot be taken (infinite cost).
+    """
+    paths, crossing, turning = _ink_paths(cost, ink, np.array([p0, via, p1]), starts, ends, band_radius,
+                                          max_gap_fraction)
+    passed = np.full((len(starts), len(ends)), np.inf)
+    for (a, b), path in paths.items():
+        distance = float(np.hypot(path[:, 1] + 0.5 - via[0], path[:, 0] + 0.5 - via[1]).min())
+        if distance <= snap_radius:
+            passed[a, b] = SNAP_DISTANCE_COST * max(0.0, distance - 1.0)
+    return _Segment(paths, crossing, np.zeros(passed.shape, dtype=bool), turning, passed)
 
 
 def _lateral_ranks(found: list, point: np.ndarray, normal: np.ndarray) -> np.ndarray:
@@ -438,18 +552,40 @@ def _lateral_ranks(found: list, point: np.ndarray, normal: np.ndarray) -> np.nda
     return np.argsort(np.argsort(offsets))
 
 
-def _choose(unary: list[np.ndarray], segments: list[_Segment]) -> list[int]:
-    """The candidate per stroke point minimising the summed unary and crossing costs (Viterbi)."""
-    total = unary[0].copy()
-    back = []
-    for segment, costs in zip(segments, unary[1:]):
-        options = total[:, None] + segment.crossing
-        back.append(np.argmin(options, axis=0))
-        total = options.min(axis=0) + costs
-    choice = [int(np.argmin(total))]
-    for pointers in reversed(back):
-        choice.append(int(pointers[choice[-1]]))
-    return choice[::-1]
+def _choose(unary: list[np.ndarray], segments: list[_Segment],
+            passes: list[_Segment] | None = None) -> tuple[list[int], float]:
+    """The candidate per stroke point minimising the summed unary and path costs (Viterbi).
+
+    From each point the trace goes to the next (``segments[i]``: point i to i + 1) or, with
+    ``passes``, past the next to the one after (``passes[i]``: point i to i + 2, the point
+    between passed by, its choice -1), so the first and last points are always anchored and
+    no two points in a row are passed. Returns the choice per point and its total cost; of
+    equal totals, anchoring on the point is taken over passing it.
+    """
+    best = [np.asarray(unary[0], dtype=np.float64)]
+    back: list[tuple[np.ndarray, np.ndarray] | None] = [None]
+    for j in range(1, len(unary)):
+        options = best[j - 1][:, None] + segments[j - 1].cost
+        came = np.argmin(options, axis=0)
+        value = options.min(axis=0)
+        origin = np.full(len(value), j - 1)
+        if passes is not None and j >= 2:
+            over = best[j - 2][:, None] + passes[j - 2].cost
+            better = over.min(axis=0) < value
+            came = np.where(better, np.argmin(over, axis=0), came)
+            value = np.where(better, over.min(axis=0), value)
+            origin = np.where(better, j - 2, origin)
+        best.append(value + unary[j])
+        back.append((origin, came))
+    choice = [-1] * len(unary)
+    j, c = len(unary) - 1, int(np.argmin(best[-1]))
+    total = float(best[-1][c])
+    while True:
+        choice[j] = c
+        if j == 0:
+            return choice, total
+        origin, came = back[j]
+        j, c = int(origin[c]), int(came[c])
 
 
 # --- through the anchors ---------------------------------------------------------------------
@@ -630,13 +766,15 @@ def trace_stroke(
         segment between them.
     snap_radius
         A stroke point snaps to a line of ink (coverage ≥ ``ink_threshold``) within this
-        distance (px); see :func:`snap_candidates`.
+        distance (px), or is passed by within it; see :func:`snap_candidates`.
     prefer
         Which line of a doubled line to follow (:data:`PREFERENCES`): ``"nearest"`` the one
         nearest the stroke; ``"outer"`` / ``"inner"`` the one farthest to the outer / inner
         side (away from / towards the region the stroke encloses or, open, bends round).
         The search for lines then reaches half ``snap_radius`` farther to that side, and each
-        line between a candidate and that side costs :data:`PREFER_LINE_COST`.
+        line between a candidate and that side costs :data:`PREFER_LINE_COST`; every stroke
+        point is then anchored on a line (none is passed by: what ``prefer`` weighs is a
+        candidate's place among the lines near its point).
     ink_threshold
         Coverage at which a pixel counts as ink.
     max_gap_fraction
@@ -705,32 +843,37 @@ def trace_stroke(
         # rank 0: the line farthest to the preferred side
         unary = [u + PREFER_LINE_COST * _lateral_ranks(found, point, -side * normal)
                  for u, found, point, normal in zip(unary, candidates, walk, normals)]
+    # a point may be passed by rather than anchored; not with ``prefer``, whose cost is a
+    # candidate's place among the lines
+    passes = None if side else [
+        _pass_paths(cost, ink, walk[i], walk[i + 1], walk[i + 2], candidates[i], candidates[i + 2], band_radius,
+                    max_gap_fraction, snap_radius) for i in range(len(walk) - 2)]
     if loop:
         # the first and last stroke points are one: choose it by trying each of its candidates
         best = None
         for k in range(len(candidates[0])):
             pinned = [np.where(np.arange(len(unary[0])) == k, unary[0], np.inf)] + unary[1:-1] + [
                 np.where(np.arange(len(unary[-1])) == k, 0.0, np.inf)]
-            choice = _choose(pinned, segments)
-            total = sum(pinned[i][c] for i, c in enumerate(choice)) + sum(
-                s.crossing[choice[i], choice[i + 1]] for i, s in enumerate(segments))
+            choice, total = _choose(pinned, segments, passes)
             if best is None or total < best[0]:
                 best = (total, choice)
         choice = best[1]
     else:
-        choice = _choose(unary, segments)
+        choice, _ = _choose(unary, segments, passes)
 
+    anchored = [i for i, c in enumerate(choice) if c >= 0]
     pieces, flags, unsnapped, joints = [], [], [], [0]
-    for i, segment in enumerate(segments):
-        path = segment.paths[choice[i], choice[i + 1]]
-        is_drawn = bool(segment.drawn[choice[i], choice[i + 1]])
+    for i, j in zip(anchored[:-1], anchored[1:]):
+        link = segments[i] if j == i + 1 else passes[i]
+        path = link.paths[choice[i], choice[j]]
+        is_drawn = bool(link.drawn[choice[i], choice[j]])  # a pass is never kept as drawn
         if is_drawn:
             unsnapped.append(seg_index[i])
         if pieces:
             path = path[1:]  # the joint is the previous piece's last pixel
         pieces.append(path)
         flags.append(np.full(len(path), not is_drawn))
-        joints.append(joints[-1] + len(path) - (0 if i else 1))
+        joints.append(joints[-1] + len(path) - (1 if len(pieces) == 1 else 0))
     pixels = np.concatenate(pieces)
     snapped = np.concatenate(flags)
     pixels, snapped = _reroute_at_anchors(pixels, snapped, joints, cost, ink, closed=loop)
@@ -808,7 +951,7 @@ class TraceNode(NodeType):
     """Step (d): the artist's rough strokes snapped onto the ink (§4.4)."""
 
     name = "trace"
-    version = 3  # 3: one line per stroke (doubled lines), spikes cut, strokes clipped to the image
+    version = 4  # 4: paths cost their turning, stroke points may be passed by (one line on doubled lines)
     doc = "Snap the artist's rough strokes to the ink with intelligent scissors, giving pixel chains (§4.4)."
     inputs = (Input("ink", INK, "the drawing's ink matte from scan"),)
     params = (

@@ -10,8 +10,8 @@ import pytest
 from scipy import ndimage
 
 from celtex.nodes.trace import (
-    ANCHOR_DISTANCE_COST, PAPER_CROSSING_COST, PAPER_STRETCH_COST, SNAP_DISTANCE_COST, _band_graph, _choose, _lateral_ranks,
-    _Segment, _segment_band, _segment_paths, scissors_cost, snap_candidates,
+    ANCHOR_DISTANCE_COST, PAPER_CROSSING_COST, PAPER_STRETCH_COST, SNAP_DISTANCE_COST, TURNING_COST, _band_graph, _choose,
+    _lateral_ranks, _Segment, _segment_band, _segment_paths, scissors_cost, snap_candidates,
 )
 
 
@@ -194,23 +194,64 @@ def test_a_segment_kept_as_drawn_costs_all_its_pixels_as_paper(why):
     assert segment.crossing[0, 0] == PAPER_CROSSING_COST * 41 + PAPER_STRETCH_COST == 92.0
 
 
+def _random_links(rng, sizes, *, step=2):
+    """Transitions with random costs between points ``step`` apart (a pass where 2: its
+    passed-point cost random too, some passes impossible)."""
+    links = []
+    for a, b in zip(sizes[:-step], sizes[step:]):
+        crossing = rng.uniform(0, 20, size=(a, b))
+        turning = rng.uniform(0, 3, size=(a, b))
+        passed = np.where(rng.uniform(size=(a, b)) < 0.3, np.inf, rng.uniform(0, 3, size=(a, b))) if step == 2 else None
+        links.append(_Segment({}, crossing, np.zeros((a, b), dtype=bool), turning, passed))
+    return links
+
+
 def test_the_line_choice_is_the_cheapest_over_the_whole_stroke():
-    """Viterbi against every combination, on random costs of 1-3 candidates per stroke point."""
+    """Viterbi against every combination, on random costs of 1-3 candidates per stroke point:
+    without passes, one candidate per point; with them, any interior point may instead be
+    passed by (-1), never two in a row, the paths then from the point before to the one after."""
     rng = np.random.default_rng(7)
     for _ in range(40):
         sizes = rng.integers(1, 4, size=6)
         unary = [rng.uniform(0, 5, size=n) for n in sizes]
-        segments = [_Segment({}, rng.uniform(0, 20, size=(a, b)), np.zeros((a, b), dtype=bool))
-                    for a, b in zip(sizes[:-1], sizes[1:])]
+        segments = _random_links(rng, sizes, step=1)
+        passes = _random_links(rng, sizes, step=2)
 
         def total(choice):
-            return sum(u[c] for u, c in zip(unary, choice)) + sum(
-                s.crossing[a, b] for s, a, b in zip(segments, choice[:-1], choice[1:]))
+            anchored = [i for i, c in enumerate(choice) if c >= 0]
+            links = [(segments if j == i + 1 else passes)[i].cost[choice[i], choice[j]]
+                     for i, j in zip(anchored[:-1], anchored[1:])]
+            return sum(unary[i][choice[i]] for i in anchored) + sum(links)
 
-        best = min(total(c) for c in itertools.product(*[range(n) for n in sizes]))
-        choice = _choose(unary, segments)
+        anchored_only = [c for c in itertools.product(*[range(n) for n in sizes])]
+        choice, cost = _choose(unary, segments)
         assert len(choice) == 6 and all(0 <= c < n for c, n in zip(choice, sizes))
-        assert total(choice) == pytest.approx(best, abs=1e-12)
+        assert cost == pytest.approx(total(choice), abs=1e-12)
+        assert cost == pytest.approx(min(total(c) for c in anchored_only), abs=1e-12)
+        passed_by = [c for c in itertools.product(*[range(n) if i in (0, 5) else range(-1, n) for i, n in enumerate(sizes)])
+                     if not any(a < 0 and b < 0 for a, b in zip(c[:-1], c[1:]))]
+        choice, cost = _choose(unary, segments, passes)
+        assert choice[0] >= 0 and choice[-1] >= 0 and not any(a < 0 and b < 0 for a, b in zip(choice[:-1], choice[1:]))
+        assert cost == pytest.approx(total(choice), abs=1e-12)
+        assert cost == pytest.approx(min(total(c) for c in passed_by), abs=1e-12)
+
+
+def test_the_line_choice_anchors_rather_than_passes_at_equal_cost():
+    """A pass costing exactly the anchored way round is not taken; a hair cheaper, it is."""
+    unary = [np.zeros(1), np.array([1.0]), np.zeros(1)]
+    segments = [_Segment({}, np.array([[2.0]]), np.zeros((1, 1), dtype=bool)) for _ in range(2)]
+    for passed, expected in ((5.0, [0, 0, 0]), (5.0 - 1e-9, [0, -1, 0])):
+        passes = [_Segment({}, np.zeros((1, 1)), np.zeros((1, 1), dtype=bool), np.zeros((1, 1)), np.array([[passed]]))]
+        assert _choose(unary, segments, passes) == (expected, pytest.approx(5.0))
+
+
+def test_a_path_s_cost_is_its_paper_its_turning_and_the_point_it_passes():
+    crossing, turning, passed = np.array([[12.0, 0.0]]), np.array([[0.5, np.pi]]), np.array([[0.3, np.inf]])
+    drawn = np.zeros((1, 2), dtype=bool)
+    np.testing.assert_array_equal(_Segment({}, crossing, drawn).cost, crossing)
+    np.testing.assert_allclose(_Segment({}, crossing, drawn, turning).cost, crossing + TURNING_COST * turning)
+    np.testing.assert_allclose(_Segment({}, crossing, drawn, turning, passed).cost,
+                               [[12.0 + TURNING_COST * 0.5 + 0.3, np.inf]])
 
 
 def test_lateral_ranks_order_the_candidates_across_the_stroke():
