@@ -91,18 +91,23 @@ PAPER_STRETCH_COST = 10.0
 #: Cost per radian that the path between two chosen candidates turns (:func:`path_turning`):
 #: Mortensen and Barrett's smoothness term [16], "a high cost for sharp changes in boundary
 #: direction". A line carries on the way it goes; a path that leaves one line of a doubled
-#: pair for the other where the two touch turns there and back, and one that takes a branch
-#: leaving the line turns off it. Measured on the 14 JoSTC frames (bench/bench_trace_lineart.py,
-#: 3 strokes per line): at 0, 8 of the 36 strokes over the rough frames' doubled lines switch
-#: line and 4 of 150 over crowded ones; at 2 and 3, 6 and 1 (3 leaves the single lines' d_ink
-#: mean 0.276 -> 0.274 px rough, 0.257 clean); at 4 one trace over a tangle takes a shortcut
-#: (max 2.2 -> 3.7 px off the ink). A hairpin turns by pi, which at 3 costs less than one
-#: stretch of paper (PAPER_STRETCH_COST + PAPER_CROSSING_COST): no turn is worth a shortcut
-#: across the paper.
+#: pair for the other where the two touch turns there and back, one that takes a branch
+#: turns off its line. Measured on the 14 JoSTC frames (bench/bench_trace_lineart.py, 3
+#: strokes per line, stroke points passed by where cheaper): at 0, 7 of the 36 strokes over
+#: the rough frames' doubled lines switch line (4 taken by side) and 4 of 150 over crowded
+#: ones; at 1.5 and 2, 5 (3) and 1; at 3, 5 (3) and 0, and the single lines' d_ink mean
+#: 0.276 -> 0.273 px rough, 0.257 -> 0.258 clean. On two parallel lines touching at a corner
+#: (tests/test_trace.py) 1.5 still lets 8 to 12 of 30 strokes switch, 3 none. The price: a
+#: hairpin (pi, 9.4) costs less than any stretch of paper (PAPER_STRETCH_COST +
+#: PAPER_CROSSING_COST per px), but a detour turning a full circle (2 pi, 18.8) costs more
+#: than a gap of up to 4 px, so of a line bulging out beside a straighter line (a lens), the
+#: straighter one is followed across a gap that short at its end.
 TURNING_COST = 3.0
 
 #: px: a path's turning is measured on the polygon within this distance of its pixels, so the
-#: 45-degree steps of an 8-connected run along a straight line do not count as turns.
+#: 45-degree steps of an 8-connected run along a straight line do not count as turns (0.8
+#: and 1.25 measure as 1 does on the JoSTC frames, within one stroke; 1.25 no longer tells
+#: the two touching lines' jog from a corner).
 TURNING_TOLERANCE = 1.0
 
 #: With ``prefer`` "outer" or "inner": cost per line between a candidate and the preferred

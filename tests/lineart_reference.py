@@ -273,13 +273,19 @@ class ReferenceLine:
     ----------
     centre : (N, 2) sub-pixel centreline points (x, y), about 1 px apart, in order.
     normals : (N, 2) unit normals of the centreline.
-    neighbour : (N,) distance (px) along the normal, either side, to the nearest other ink
-        (coverage ≥ 0.5 beyond the line's own cross-section), ``inf`` where none within 16 px.
+    beside : (N, 2) distance (px) along the normal to the nearest other ink (coverage ≥ 0.5
+        beyond the line's own cross-section) on the normal's side and on the other, ``inf``
+        where none within 16 px.
     """
 
     centre: np.ndarray
     normals: np.ndarray
-    neighbour: np.ndarray
+    beside: np.ndarray
+
+    @property
+    def neighbour(self) -> np.ndarray:
+        """(N,) distance (px) across the line to the nearest other ink, either side."""
+        return self.beside.min(axis=1)
 
     @property
     def length(self) -> float:
@@ -290,10 +296,12 @@ class ReferenceLine:
         return float(np.mean(self.neighbour <= within))
 
 
-def _nearest_other_ink(coverage: np.ndarray, centre: np.ndarray, normals: np.ndarray) -> np.ndarray:
+def _other_ink_beside(coverage: np.ndarray, centre: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(N, 2): per centreline point, the distance along the normal and against it to the
+    nearest ink beyond the line's own cross-section (``inf`` where none within 16 px)."""
     offsets = np.arange(0.0, 16.01, 0.5)
-    distance = np.full(len(centre), np.inf)
-    for sign in (1.0, -1.0):
+    distance = np.full((len(centre), 2), np.inf)
+    for side, sign in enumerate((1.0, -1.0)):
         profile = _profile(coverage, centre, sign * normals, offsets)
         for i, row in enumerate(profile):
             k = 0
@@ -302,7 +310,7 @@ def _nearest_other_ink(coverage: np.ndarray, centre: np.ndarray, normals: np.nda
             while k < len(row) and row[k] < 0.5:  # paper
                 k += 1
             if k < len(row):
-                distance[i] = min(distance[i], offsets[k])
+                distance[i, side] = offsets[k]
     return distance
 
 
@@ -320,7 +328,7 @@ def reference_lines(coverage: np.ndarray, *, min_length: float = 60.0, trim: int
         normals = _unit_normals(points)
         centre = np.where(at_junction[:, None], points, centre_across(coverage, points, normals))
         centre = ndimage.gaussian_filter1d(centre, 1.0, axis=0, mode="nearest")
-        lines.append(ReferenceLine(centre, normals, _nearest_other_ink(coverage, centre, normals)))
+        lines.append(ReferenceLine(centre, normals, _other_ink_beside(coverage, centre, normals)))
     return lines
 
 
@@ -369,3 +377,63 @@ def displaced_stroke(line: ReferenceLine, rng: np.random.Generator, *, spacing: 
     index = np.searchsorted(s, along).clip(0, len(s) - 1)
     offsets = rng.uniform(lo, hi, count) * rng.choice([-1.0, 1.0], count)
     return line.centre[index] + offsets[:, None] * line.normals[index], index
+
+
+ON_LINE = 2.0  # px: a trace point this close to a centreline is on that line
+
+
+@dataclass(frozen=True)
+class LineFollowing:
+    """How a trace follows, where it is doubled, the reference line its stroke was made from.
+
+    Attributes
+    ----------
+    doubled : bool per trace point: the nearest other line lies 3-10 px beside its nearest
+        reference point, which is 10 px or more inside the stroke's first and last points' own
+        (at its ends a stroke point 8 px off may be nearer a line meeting this one).
+    switched : on those points the trace has runs of 3 or more both on the reference
+        (within 2 px of it) and on other ink (farther, but within 2 px of a centreline).
+    consistency : of those points, the share on the line mostly followed (1 where none).
+    switched_by_side, consistency_by_side : the same with the points taken apart by the side
+        of the reference the nearest other line lies on: a reference that runs, where two
+        lines merge, from the one line of a pair onto the other (the other line beside it on
+        one side before, on the other after, as at the JoSTC cape's corners) does not make a
+        trace that keeps to one line count as switching.
+    """
+
+    doubled: np.ndarray
+    switched: bool
+    consistency: float
+    switched_by_side: bool
+    consistency_by_side: float
+
+
+def _runs(flags: np.ndarray, min_run: int = 3) -> int:
+    """How many runs of at least ``min_run`` True values ``flags`` holds."""
+    edges = np.diff(np.concatenate([[0], np.asarray(flags, dtype=np.int8), [0]]))
+    return int(np.count_nonzero(np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1) >= min_run))
+
+
+def _switch(on_own: np.ndarray, on_other: np.ndarray) -> tuple[bool, float]:
+    if not len(on_own):
+        return False, 1.0
+    return bool(_runs(on_own) and _runs(on_other)), float(max(on_own.mean(), on_other.mean()))
+
+
+def line_following(line: ReferenceLine, chain: np.ndarray, d_ink: np.ndarray, made_from: np.ndarray,
+                   *, step: float = 0.1) -> LineFollowing:
+    """Score a trace ``chain`` (n, 2) of a stroke made from ``line`` (``made_from``: per
+    stroke point the index of its centreline point), ``d_ink`` its points' distances to the
+    nearest centreline of the drawing (:func:`all_centrelines`)."""
+    d_own, nearest = cKDTree(densify(line.centre, step)).query(chain)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line.centre, axis=0), axis=1))])
+    along = nearest * step
+    beside = line.beside[np.searchsorted(arc, along).clip(0, len(arc) - 1)]
+    interior = (along >= arc[made_from[0]] + 10.0) & (along <= arc[made_from[-1]] - 10.0)
+    nearest_other = beside.min(axis=1)
+    doubled = interior & (nearest_other >= 3.0) & (nearest_other <= 10.0)
+    side = np.argmin(beside, axis=1)
+    on_own, on_other = d_own <= ON_LINE, (d_own > ON_LINE) & (d_ink <= ON_LINE)
+    switched, consistency = _switch(on_own[doubled], on_other[doubled])
+    by_side = [_switch(on_own[doubled & (side == s)], on_other[doubled & (side == s)]) for s in (0, 1)]
+    return LineFollowing(doubled, switched, consistency, any(sw for sw, _ in by_side), min(c for _, c in by_side))

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from lineart_reference import (
-    all_centrelines, densify, displaced_stroke, line_kind, reference_lines, scan_coverage, thin,
+    all_centrelines, densify, displaced_stroke, line_following, line_kind, reference_lines, scan_coverage, thin,
 )
 from scipy.spatial import cKDTree
 
@@ -42,16 +42,12 @@ def _trace_frames(root: Path) -> dict[str, list[dict]]:
         for k, line in enumerate(reference_lines(coverage)):
             stroke, made_from = displaced_stroke(line, np.random.default_rng([k, sum(map(ord, frame))]))
             chain = trace_stroke(coverage, stroke, cost=cost).chain
-            d_own, nearest = cKDTree(densify(line.centre, 0.1)).query(chain)
-            along = nearest * 0.1
-            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(line.centre, axis=0), axis=1))])
-            beside = line.neighbour[np.searchsorted(arc, along).clip(0, len(arc) - 1)]
-            interior = (along >= arc[made_from[0]] + 10) & (along <= arc[made_from[-1]] - 10)
+            d_ink = ink_lines.query(chain)[0]
             kinks = []
             fit_trace(chain, on_kink=kinks.append)  # raises FitError on failure
             rows[line_kind(line)].append({
-                "frame": frame, "d_ink": ink_lines.query(chain)[0], "d_own": d_own, "kinks": kinks,
-                "doubled": interior & (beside >= 3) & (beside <= 10),
+                "frame": frame, "line": k, "d_ink": d_ink, "d_own": cKDTree(densify(line.centre, 0.1)).query(chain)[0],
+                "kinks": kinks, "following": line_following(line, chain, d_ink, made_from),
             })
     return rows
 
@@ -78,7 +74,7 @@ def test_traces_of_single_lines_lie_on_the_ink(traced) -> None:
     # The issue's target is 0.5 px mean; a chain at pixel centres cannot do much better than
     # 0.25 on lines at every angle. (Before: 0.81 / 4.9 / 8.7 on the clean frames, strokes
     # 8 px off left unsnapped at snap_radius 7.)
-    assert d_ink.mean() < 0.3 and np.percentile(d_ink, 95) < 0.55 and d_ink.max() < 2.0  # 0.26 / 0.49 / 1.52
+    assert d_ink.mean() < 0.3 and np.percentile(d_ink, 95) < 0.55 and d_ink.max() < 2.0  # 0.26 / 0.49 / 1.44
     d_own = _all(single, "d_own")
     assert np.percentile(d_own, 95) < 0.55  # 0.48 measured: on the very line the stroke was drawn over
 
@@ -87,9 +83,23 @@ def test_traces_stay_off_the_paper_between_doubled_lines(traced) -> None:
     """Where another line runs 3-10 px beside the reference (the strap of the round-bodied
     character drawn twice, sketchy contours), no trace point lies on the paper between."""
     rows = [r for kind in traced.values() for r in kind]
-    on_doubled = np.concatenate([r["d_ink"][r["doubled"]] for r in rows])
-    assert len(on_doubled) > 300  # 392 trace points measured
+    on_doubled = np.concatenate([r["d_ink"][r["following"].doubled] for r in rows])
+    assert len(on_doubled) > 300  # 394 trace points measured
     assert np.mean(on_doubled > 1.5) < 0.02  # 0 measured (before: 15 % on the rough frames)
+
+
+def test_traces_follow_one_line_where_a_line_is_doubled(traced) -> None:
+    """On the rough frames' doubled lines (the round-bodied character's cape, its strap) each
+    trace stays on one line: the one its stroke was made from, or the other all along."""
+    doubled = [r["following"] for r in traced["doubled"]]
+    assert len(doubled) >= 4  # 4 strokes over doubled lines (21-3 lines 4-7)
+    assert not any(f.switched or f.switched_by_side for f in doubled)  # before: 21-3 line 6 switched at the cape's corner
+    assert min(f.consistency for f in doubled) > 0.95  # 1.0 measured (before: 0.905)
+    # over every stroke that runs beside a doubled stretch somewhere (23), one crowded one still
+    # leaves its line for a line meeting it (21-3 line 9; before, 21-3 line 6 as well)
+    rows = [r for kind in traced.values() for r in kind if r["following"].doubled.any()]
+    assert len(rows) >= 20 and sum(r["following"].switched for r in rows) <= 1  # 23 strokes, 1 switched
+    assert np.median([r["following"].consistency for r in rows]) == 1.0
 
 
 def test_no_trace_fails_the_fit_at_default_settings(traced) -> None:
