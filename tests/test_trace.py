@@ -235,6 +235,43 @@ def test_doubled_line_prefer_outer_or_inner_takes_that_line() -> None:
     assert line == "inner"
 
 
+# Two lines drawn round one corner 7 px apart (centre to centre), 2.5 px wide, that touch at
+# the corner: the inner one's corner is drawn out to the outer one's (a stroke 3 px wide).
+CORNER_OUTER = np.array([[20.0, 60.0], [140.0, 60.0], [140.0, 180.0]])
+CORNER_INNER = np.array([[20.0, 67.0], [133.0, 67.0], [133.0, 180.0]])
+CORNER_TOUCH = np.array([[133.0, 67.0], [140.0, 60.0]])
+
+
+def _polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    return np.min([_segment_distance(points, a, b) for a, b in zip(vertices[:-1], vertices[1:])], axis=0)
+
+
+def _touching_corner() -> np.ndarray:
+    grid = np.stack([X, Y], -1)
+    return np.maximum.reduce([_line_coverage(_polyline_distance(grid, CORNER_OUTER), 2.5),
+                              _line_coverage(_polyline_distance(grid, CORNER_INNER), 2.5),
+                              _line_coverage(_polyline_distance(grid, CORNER_TOUCH), 3.0)])
+
+
+def test_two_lines_touching_at_a_corner_are_not_switched_between() -> None:
+    """A stroke over the outer line, its points 5-8 px to alternating sides along the first
+    leg (those outside reach only the outer line) and, past the corner, one or two on the
+    inner side, where the inner line is nearer: the trace keeps to the outer line round the
+    corner. When a path cost only the paper it crosses, all 30 took the inner line past the
+    corner, going over where the two touch (no paper); now the jog there costs its turns."""
+    coverage = _touching_corner()
+    for seed in range(30):
+        rng = np.random.default_rng(seed)
+        first = rng.uniform(5, 8, 6) * np.where(np.arange(6) % 2 == 0, 1, -1) * rng.choice([-1, 1])
+        past = rng.uniform(5, 8, 1 + seed % 2)
+        stroke = np.array([(30 + 20 * i, 60 + o) for i, o in enumerate(first)]
+                          + [(140 - o, 80 + 20 * i) for i, o in enumerate(past)])
+        result = trace_stroke(coverage, stroke)
+        _assert_chain_is_well_formed(result, stroke)
+        # 1.5 px at most measured (the corner, where the touch thickens the ink); before, 6.5-7.5
+        assert _polyline_distance(result.chain, CORNER_OUTER).max() < 2.0, seed
+
+
 # --- corners and spikes -----------------------------------------------------------------------
 
 def _segment_distance(points: np.ndarray, a, b) -> np.ndarray:

@@ -1,7 +1,8 @@
 """The trace's costs, each against its definition (paper §4.4; nodes/trace.py): the scissors
 cost image, the snap candidates and their costs, the band graph's edge weights, the band
-itself, the paper a path crosses, and the choice of one line per stroke point (Viterbi),
-against a brute-force search. tests/test_trace.py checks the traces they make."""
+itself, the paper a path crosses, how far a path turns, what passing a stroke point by
+costs, and the choice of one line per stroke point (Viterbi, passes included), against a
+brute-force search. tests/test_trace.py checks the traces they make."""
 
 import itertools
 
@@ -11,7 +12,8 @@ from scipy import ndimage
 
 from celtex.nodes.trace import (
     ANCHOR_DISTANCE_COST, PAPER_CROSSING_COST, PAPER_STRETCH_COST, SNAP_DISTANCE_COST, TURNING_COST, _band_graph, _choose,
-    _lateral_ranks, _Segment, _segment_band, _segment_paths, scissors_cost, snap_candidates,
+    _lateral_ranks, _pass_paths, _polyline_band, _Segment, _segment_band, _segment_paths, path_turning, scissors_cost,
+    simplify_path, snap_candidates,
 )
 
 
@@ -153,6 +155,96 @@ def test_segment_band_is_the_pixels_whose_centres_lie_within_the_radius_of_the_s
     t = np.clip(((centres - p0) @ d) / max(d @ d, 1e-300), 0.0, 1.0)
     expected = np.linalg.norm(centres - (p0 + t[..., None] * d), axis=-1) <= radius
     np.testing.assert_array_equal(inside, expected)
+
+
+def test_polyline_band_is_the_pixels_within_the_radius_of_any_of_its_segments():
+    shape = (30, 30)
+    points = np.array([[3.2, 4.1], [15.5, 20.7], [26.0, 6.3]])
+    rows, cols, mask = _polyline_band(shape, points, 2.5)
+    inside = np.zeros(shape, dtype=bool)
+    inside[rows, cols] = mask
+    r, c = np.mgrid[0:30, 0:30]
+    centres = np.stack([c + 0.5, r + 0.5], axis=-1)
+    near = []
+    for a, b in zip(points[:-1], points[1:]):
+        t = np.clip(((centres - a) @ (b - a)) / ((b - a) @ (b - a)), 0.0, 1.0)
+        near.append(np.linalg.norm(centres - (a + t[..., None] * (b - a)), axis=-1) <= 2.5)
+    np.testing.assert_array_equal(inside, near[0] | near[1])
+    assert inside[20, 15] and not inside[12, 15]  # on the bend; in the V between the legs
+
+
+# --- how far a path turns ----------------------------------------------------------------
+
+def _digital_line(slope: float, length: int = 60) -> np.ndarray:
+    """An 8-connected run of pixels (rows, cols) along a line of ``slope`` (rows per column)."""
+    steps = np.arange(length)
+    return np.stack([np.rint(slope * steps), steps], 1) if abs(slope) <= 1 else np.stack([steps, np.rint(steps / slope)], 1)
+
+
+def test_simplify_path_keeps_the_fewest_points_within_the_tolerance():
+    for slope in (0.0, 0.4, 1.0, -2.5):  # a digital straight line is within 1 px of its chord
+        assert simplify_path(_digital_line(slope), 1.0).tolist() == [0, 59]
+    corner = np.concatenate([np.stack([np.zeros(20), np.arange(20)], 1), np.stack([np.arange(1, 15), np.full(14, 19)], 1)])
+    assert simplify_path(corner, 1.0).tolist() == [0, 19, 33]  # the corner pixel kept
+    back = np.concatenate([_digital_line(0.0, 10), _digital_line(0.0, 10)[-2::-1]])
+    assert simplify_path(back, 1.0).tolist() == [0, 9, 18]  # the tip of an out-and-back: 9 px from the chord of length 0
+    bump = np.stack([np.array([0, 0, 0, 1.2, 0, 0]), np.arange(6.0)], 1)
+    assert simplify_path(bump, 1.0).tolist() == [0, 3, 5] and simplify_path(bump, 1.3).tolist() == [0, 5]
+
+
+def test_path_turning_is_the_summed_turn_of_the_path_s_corners():
+    assert path_turning(_digital_line(0.4)) == 0.0 and path_turning(_digital_line(-2.5)) == 0.0
+    corner = np.concatenate([np.stack([np.zeros(20), np.arange(20)], 1), np.stack([np.arange(1, 15), np.full(14, 19)], 1)])
+    assert path_turning(corner) == pytest.approx(np.pi / 2)
+    assert path_turning(corner[::-1]) == pytest.approx(np.pi / 2)  # either way round: the turn's size
+    back = np.concatenate([_digital_line(0.0, 10), _digital_line(0.0, 10)[-2::-1]])
+    assert path_turning(back) == pytest.approx(np.pi)
+    # a jog from one of two parallel lines to the other, 6 px over at 45 degrees: two turns of 45
+    jog = np.concatenate([np.stack([np.zeros(15), np.arange(15)], 1), np.stack([np.arange(1, 7), np.arange(15, 21)], 1),
+                          np.stack([np.full(15, 6), np.arange(21, 36)], 1)])
+    assert path_turning(jog) == pytest.approx(np.pi / 2)
+    assert path_turning(jog, tolerance=10.0) == 0.0  # within 10 px of its chord
+    arc = np.linspace(0.0, np.pi / 2, 400)  # a quarter circle of radius 40, at pixel centres
+    pixels = np.unique(np.floor(np.stack([40 * np.sin(arc), 40 * np.cos(arc)], 1)), axis=0)
+    pixels = pixels[np.argsort(np.arctan2(pixels[:, 0], pixels[:, 1]))]
+    assert 1.1 < path_turning(pixels) < np.pi / 2  # 1.29 measured: less the end chords' half angles
+    assert path_turning(corner[:2]) == 0.0 and path_turning(corner[:1]) == 0.0
+
+
+def test_a_path_s_turning_is_measured_with_its_paper():
+    """On a doubled line, the path along one line turns by nothing; the one over to the other
+    line (across the paper between) by its two corners."""
+    cost, ink = scissors_cost(DOUBLED), DOUBLED >= 0.5
+    segment = _segment_paths(cost, ink, np.array([30.5, 44.5]), np.array([70.5, 44.5]),
+                             [(40, 30, 0.0)], [(40, 70, 0.0), (48, 70, 0.0)], 12.0, 0.25)
+    assert segment.turning[0, 0] == 0.0
+    assert segment.crossing[0, 1] > 0 and 0.5 < segment.turning[0, 1] < np.pi
+    np.testing.assert_allclose(segment.cost, segment.crossing + TURNING_COST * segment.turning)
+
+
+# --- passing a stroke point by -----------------------------------------------------------
+
+def test_passing_a_stroke_point_costs_its_distance_from_the_path_less_1_px():
+    """From the near line at x = 20 to it at x = 80, past a point 3 px off it (y = 43.5; the
+    line's centre row is 40): SNAP_DISTANCE_COST per px beyond 1; a point farther than the
+    snap radius cannot be passed; a point kept as drawn has no path to pass on."""
+    cost, ink = scissors_cost(DOUBLED), DOUBLED >= 0.5
+    start, end = np.array([20.5, 40.5]), np.array([80.5, 40.5])
+
+    def passing(via, snap_radius=10.0, starts=((40, 20, 0.0),)):
+        return _pass_paths(cost, ink, start, np.array(via), end, list(starts), [(40, 80, 0.0)], 12.0, 0.25, snap_radius)
+
+    near = passing([50.5, 43.5])
+    path = near.paths[0, 0]
+    assert np.all(path[:, 0] == 40) and len(path) == 61  # along the line
+    assert near.passed[0, 0] == pytest.approx(SNAP_DISTANCE_COST * 2.0)
+    assert near.cost[0, 0] == pytest.approx(SNAP_DISTANCE_COST * 2.0)  # no paper, no turn
+    assert not near.drawn.any()
+    assert passing([50.5, 40.5]).passed[0, 0] == 0.0  # on the line: nothing to pay
+    assert passing([50.5, 34.5], snap_radius=6.0).passed[0, 0] == pytest.approx(SNAP_DISTANCE_COST * 5.0)
+    assert passing([50.5, 34.5], snap_radius=5.9).passed[0, 0] == np.inf
+    unsnapped = passing([50.5, 43.5], starts=(None,))
+    assert unsnapped.paths == {} and unsnapped.cost[0, 0] == np.inf
 
 
 # One line of ink along y = 40.5 with a 3 px gap at x = 50..52 (and a second at x = 60..62).
