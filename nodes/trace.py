@@ -962,7 +962,8 @@ class TraceNode(NodeType):
     params = (
         Param("strokes", "prim", None, "scope of the strokes: linear BasisCurves in image pixels, time-sampled"),
         Param("band_radius", "float", 12.0, "a traced path stays this close (px) to the drawn stroke", range=(1.0, None)),
-        Param("snap_radius", "float", 10.0, "a stroke point snaps to ink this close (px)", range=(0.0, None)),
+        Param("snap_radius", "float", 10.0, "a stroke point snaps to ink this close (px), or the trace passes it "
+              "this close", range=(0.0, None)),
         Param("prefer", "token", "nearest", "of a doubled line, follow the line nearest the stroke, or the outer "
               f"or inner one; a stroke's own {PREFER_ATTR} overrides it", choices=PREFERENCES),
     )
