@@ -24,11 +24,13 @@ ink, not an intensity edge:
    :func:`path_turning`: Mortensen and Barrett's smoothness, a line carries on the way it
    goes). Going from one line of a doubled pair to the other costs the paper between them
    twice or, where the two touch, a turn there and back; so the trace follows one line
-   consistently, the one nearest the stroke overall (or, with ``prefer``, the outer or the
-   inner one), and never zig-zags across the paper between them. A stroke point may be
-   passed by, the path running within ``snap_radius`` of it, instead of anchored on a line
-   near it: where a stroke point lies on the other line of a doubled pair, or on a branch,
-   and the line followed has no candidate of its own there, the trace keeps to its line;
+   consistently, the one nearest the stroke overall, and never zig-zags across the paper
+   between them. A stroke point may be passed by, the path running within ``snap_radius``
+   of it, instead of anchored on a line near it: where a stroke point lies on the other
+   line of a doubled pair, or on a branch, and the line followed has no candidate of its
+   own there, the trace keeps to its line. With ``prefer`` the outer or the inner line is
+   followed, kept to by each candidate's place among the lines near its point
+   (:data:`PREFER_LINE_COST`), every point anchored and turns not costed;
 6. the path round each anchor is re-routed along the line's centre
    (:func:`_reroute_at_anchors`), and out-and-back spikes are cut (:func:`remove_spikes`):
    a stroke point on a sharp corner, or on a line's overshoot past a corner, made the path
@@ -92,13 +94,14 @@ PAPER_STRETCH_COST = 10.0
 #: Mortensen and Barrett's smoothness term [16], "a high cost for sharp changes in boundary
 #: direction". A line carries on the way it goes; a path that leaves one line of a doubled
 #: pair for the other where the two touch turns there and back, one that takes a branch
-#: turns off its line. Measured on the 14 JoSTC frames (bench/bench_trace_lineart.py, 3
+#: turns off its line. Not with ``prefer``, where a candidate's place among the lines keeps
+#: the trace to its line. Measured on the 14 JoSTC frames (bench/bench_trace_lineart.py, 3
 #: strokes per line, stroke points passed by where cheaper): at 0, 7 of the 36 strokes over
 #: the rough frames' doubled lines switch line (4 taken by side) and 4 of 150 over crowded
 #: ones; at 1.5 and 2, 5 (3) and 1; at 3, 5 (3) and 0, and the single lines' d_ink mean
-#: 0.276 -> 0.273 px rough, 0.257 -> 0.258 clean. On two parallel lines touching at a corner
-#: (tests/test_trace.py) 1.5 still lets 8 to 12 of 30 strokes switch, 3 none. The price: a
-#: hairpin (pi, 9.4) costs less than any stretch of paper (PAPER_STRETCH_COST +
+#: 0.276 -> 0.273 px rough, 0.257 -> 0.258 clean. Of strokes over two parallel lines touching
+#: at a corner (tests/test_trace.py), at 1.5 19 of 30 still switch, at 3 none. The
+#: price: a hairpin (pi, 9.4) costs less than any stretch of paper (PAPER_STRETCH_COST +
 #: PAPER_CROSSING_COST per px), but a detour turning a full circle (2 pi, 18.8) costs more
 #: than a gap of up to 4 px, so of a line bulging out beside a straighter line (a lens), the
 #: straighter one is followed across a gap that short at its end.
@@ -416,9 +419,10 @@ def _drawn_pixels(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
 
 
 def simplify_path(points: np.ndarray, tolerance: float) -> np.ndarray:
-    """The polyline through the fewest of ``points`` (n, 2) that no point is farther than
-    ``tolerance`` from (Douglas and Peucker's recursive split at the farthest point): the
-    indices kept, the first and last always among them."""
+    """A polyline through some of ``points`` (n >= 1, 2) that no point is farther than
+    ``tolerance`` from: Douglas and Peucker's recursive split of a span at its point farthest
+    from the span's chord, while that is farther than ``tolerance``. Returns the indices
+    kept, the first and last always among them."""
     points = np.asarray(points, dtype=np.float64)
     keep = np.zeros(len(points), dtype=bool)
     keep[[0, -1]] = True
@@ -508,10 +512,11 @@ def _ink_paths(cost, ink, walk, starts, ends, band_radius, max_gap_fraction):
     return paths, crossing, turning
 
 
-def _segment_paths(cost, ink, p0, p1, starts, ends, band_radius, max_gap_fraction) -> _Segment:
+def _segment_paths(cost, ink, p0, p1, starts, ends, band_radius, max_gap_fraction, *, turns: bool = True) -> _Segment:
     """Minimum-cost paths within the band round p0-p1 from each of ``starts`` to each of
     ``ends`` (candidates ``(row, col, cost)``, or None for a point kept as drawn); a pair
-    with no path on the ink is kept as drawn (a straight run, all of it paper)."""
+    with no path on the ink is kept as drawn (a straight run, all of it paper). With
+    ``turns`` false, how far the paths turn is left out of their cost."""
     paths, crossing, turning = _ink_paths(cost, ink, np.array([p0, p1]), starts, ends, band_radius, max_gap_fraction)
     drawn = np.zeros((len(starts), len(ends)), dtype=bool)
     for a in range(len(starts)):
@@ -524,7 +529,7 @@ def _segment_paths(cost, ink, p0, p1, starts, ends, band_radius, max_gap_fractio
             paths[a, b] = path
             drawn[a, b] = True
             crossing[a, b] = PAPER_CROSSING_COST * len(path) + PAPER_STRETCH_COST
-    return _Segment(paths, crossing, drawn, turning)
+    return _Segment(paths, crossing, drawn, turning if turns else None)
 
 
 def _pass_paths(cost, ink, p0, via, p1, starts, ends, band_radius, max_gap_fraction, snap_radius) -> _Segment:
@@ -777,9 +782,9 @@ def trace_stroke(
         nearest the stroke; ``"outer"`` / ``"inner"`` the one farthest to the outer / inner
         side (away from / towards the region the stroke encloses or, open, bends round).
         The search for lines then reaches half ``snap_radius`` farther to that side, and each
-        line between a candidate and that side costs :data:`PREFER_LINE_COST`; every stroke
-        point is then anchored on a line (none is passed by: what ``prefer`` weighs is a
-        candidate's place among the lines near its point).
+        line between a candidate and that side costs :data:`PREFER_LINE_COST`. That place
+        among the lines near each point decides the line, so every stroke point is then
+        anchored on one (none is passed by) and the paths' turns cost nothing.
     ink_threshold
         Coverage at which a pixel counts as ink.
     max_gap_fraction
@@ -841,15 +846,17 @@ def trace_stroke(
         candidates.append(found if found else [None])
     if loop:
         candidates[-1] = candidates[0]  # the loop ends where it starts
+    # with ``prefer`` a candidate's place among the lines decides the line, and the paths'
+    # turns are left out: its traces are those it made before paths cost their turns
     segments = [_segment_paths(cost, ink, walk[i], walk[i + 1], candidates[i], candidates[i + 1],
-                               band_radius, max_gap_fraction) for i in range(len(walk) - 1)]
+                               band_radius, max_gap_fraction, turns=not side) for i in range(len(walk) - 1)]
     unary = [np.array([0.0 if c is None else c[2] for c in found]) for found in candidates]
     if side:
         # rank 0: the line farthest to the preferred side
         unary = [u + PREFER_LINE_COST * _lateral_ranks(found, point, -side * normal)
                  for u, found, point, normal in zip(unary, candidates, walk, normals)]
-    # a point may be passed by rather than anchored; not with ``prefer``, whose cost is a
-    # candidate's place among the lines
+    # a point may be passed by rather than anchored; not with ``prefer``, which weighs a
+    # candidate's place among the lines near its point
     passes = None if side else [
         _pass_paths(cost, ink, walk[i], walk[i + 1], walk[i + 2], candidates[i], candidates[i + 2], band_radius,
                     max_gap_fraction, snap_radius) for i in range(len(walk) - 2)]

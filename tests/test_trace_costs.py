@@ -181,7 +181,7 @@ def _digital_line(slope: float, length: int = 60) -> np.ndarray:
     return np.stack([np.rint(slope * steps), steps], 1) if abs(slope) <= 1 else np.stack([steps, np.rint(steps / slope)], 1)
 
 
-def test_simplify_path_keeps_the_fewest_points_within_the_tolerance():
+def test_simplify_path_keeps_the_corners_farther_than_the_tolerance_from_a_chord():
     for slope in (0.0, 0.4, 1.0, -2.5):  # a digital straight line is within 1 px of its chord
         assert simplify_path(_digital_line(slope), 1.0).tolist() == [0, 59]
     corner = np.concatenate([np.stack([np.zeros(20), np.arange(20)], 1), np.stack([np.arange(1, 15), np.full(14, 19)], 1)])
@@ -220,6 +220,10 @@ def test_a_path_s_turning_is_measured_with_its_paper():
     assert segment.turning[0, 0] == 0.0
     assert segment.crossing[0, 1] > 0 and 0.5 < segment.turning[0, 1] < np.pi
     np.testing.assert_allclose(segment.cost, segment.crossing + TURNING_COST * segment.turning)
+    unturned = _segment_paths(cost, ink, np.array([30.5, 44.5]), np.array([70.5, 44.5]),
+                              [(40, 30, 0.0)], [(40, 70, 0.0), (48, 70, 0.0)], 12.0, 0.25, turns=False)
+    assert unturned.turning is None  # with ``prefer``: the paths' turns cost nothing
+    np.testing.assert_array_equal(unturned.cost, segment.crossing)
 
 
 # --- passing a stroke point by -----------------------------------------------------------
