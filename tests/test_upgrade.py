@@ -40,7 +40,7 @@ def _note(node: str, type_name: str, versions: str, layers: str) -> str:
 NOTES = [_note("Scan", "scan", "v1 -> v2", "shot.usda, graph.usda"),  # flat-field scans
          _note("Silhouette", "silhouette", "v2 -> v3", "graph.usda"),  # poles on the outline
          _note("FitModel", "fit", "v1 -> v2", "graph.usda"),  # a local kink relaxed, not fatal
-         _note("Trace", "trace", "v2 -> v3", "graph.usda"),  # doubled lines, spikes, clipping
+         _note("Trace", "trace", "v2 -> v4", "graph.usda"),  # doubled lines, spikes, clipping; one line where two touch
          _note("FitDrawing", "fit", "v1 -> v2", "graph.usda"),
          _note("Warp", "warp", "v1 -> v3", "shot.usda, graph.usda"),  # exact at the markers, off for old shots
          _note("Render", "render", "v1 -> v2", "shot.usda, graph.usda"),  # colour space and wrap from the file
