@@ -502,16 +502,17 @@ def _edge_scene() -> dict:
     return _image(ids, u=u, v=v, Z=5.0 + 0.01 * rows + 0.02 * cols)
 
 
-def _tie_scene() -> dict:
-    """A 4 x 8 uv-image at one depth throughout, in sixteenths (exact in binary): model 2
-    over columns 1..3, u stepping by exactly the tolerance 0.25 from column to column and v
-    by exactly 0.25 between rows 0 and 1 (neighbours on one surface still: a jump is "more
-    than the tolerance"); model 1 over columns 4..7, its colours within the tolerance of
-    model 2's where they meet (another surface all the same: another id), with a jump in u
-    between columns 5 and 6 across a 3-D gap of 0.1, 0.01 beyond column 6 but 1.0 beyond
-    column 5 (so which of the two is taken as the farther decides it)."""
+def _tie_scene(left: float = 2.0, right: float = 1.0) -> dict:
+    """A 4 x 8 uv-image at one depth throughout, in sixteenths (exact in binary): model
+    ``left`` over columns 1..3, u stepping by exactly the tolerance 0.25 from column to
+    column and v by exactly 0.25 between rows 0 and 1 (neighbours on one surface still: a
+    jump is "more than the tolerance"); model ``right`` over columns 4..7, its colours
+    within the tolerance of the other's where they meet (another surface all the same:
+    another id, of either order), with a jump in u between columns 5 and 6 across a 3-D gap
+    of 0.1, 0.01 beyond column 6 but 1.0 beyond column 5 (so which of the two is taken as
+    the farther decides it)."""
     rows, cols = np.mgrid[0:4, 0:8].astype(float)
-    ids = np.where(cols >= 4, 1.0, np.where(cols >= 1, 2.0, 0.0))
+    ids = np.where(cols >= 4, right, np.where(cols >= 1, left, 0.0))
     u = np.select([cols >= 6, cols >= 4], [0.25 + (cols - 6) / 16, 0.625 + (cols - 4) / 16],
                   0.0625 + 0.25 * (cols - 1)) + rows / 64
     v = np.array([0.5, 0.75, 0.8125, 0.875])[rows.astype(int)] + cols / 128
@@ -530,7 +531,8 @@ def test_classify_matches_a_pixel_by_pixel_reference(periodic):
     colours differ by exactly the tolerance and two models meet at one depth (the first
     pixel, left or above, is then the closer, as the 3-D gap test takes the other as the
     farther)."""
-    for image, tolerance, count in ((_scene(), 0.05, 41), (_edge_scene(), 0.2, 12), (_tie_scene(), 0.25, 12)):
+    for image, tolerance, count in ((_scene(), 0.05, 41), (_edge_scene(), 0.2, 12), (_tie_scene(), 0.25, 12),
+                                     (_tie_scene(1.0, 2.0), 0.25, 12)):
         for borders in (BORDERS, ("border:u0", "border:v1")):
             options = dict(tolerance=tolerance, periodic=periodic, gap_ratio=3.0, borders=borders)
             edges = classify(image, **options)
