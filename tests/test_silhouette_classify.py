@@ -4,8 +4,11 @@ Each case sets u, v, id, Z and P pixel by pixel so that the answer follows from 
 as the module states them: which boundaries are discontinuities (a different id, or a
 colour jump beyond the tolerance that is also a 3-D gap), which pixel is the closer one,
 the direction that puts it on the left, and each border kind's confidence in closed form
-for parameters linear across the pixels. The windowed choice of types along a contour
-(``_smoothed_types``) is checked on confidences given directly.
+for parameters linear across the pixels. Then the whole of ``classify`` against a
+pixel-by-pixel reading of the same rules, on scenes with curved parameters (where central
+and one-sided differences differ), folds, seams, u and v across 0 ≡ 1, models of close
+colours, ties in depth and the image's edges. The windowed choice of types along a
+contour (``_smoothed_types``) is checked on confidences given directly.
 
 The images are a few dozen pixels: the whole file runs in a fraction of a second, so it
 runs first for the silhouette's mutants (mutants/targets.toml).
